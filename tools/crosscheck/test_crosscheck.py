@@ -477,3 +477,17 @@ def test_drop_settings_lift_the_drift_limits_and_keep_the_rest(tmp_path):
     assert raw["object_max_translation"] == 1.0 and raw["object_max_rotation_deg"] == 180.0
     assert raw["horizon"] == 0.5 and raw["rocking_window"] == 0.5
     assert tomllib.loads(cc.drop_settings_toml(None, 2.0))["rocking_window"] == 1.0
+
+
+def test_nudge_pose_moves_exactly_the_asked_amount():
+    import self_agreement as sa
+
+    rng = np.random.default_rng(3)
+    pose = cc.make_pose(cc.uniform_rotation(rng), [0.01, -0.02, 0.05])
+    com = np.array([0.02, 0.0, 0.01])
+    moved = sa.nudge_pose(rng, pose, com, 0.0005, 0.5)
+    assert cc.is_rigid(moved)
+    assert cc.rotation_angle_deg(moved[:3, :3] @ pose[:3, :3].T) == pytest.approx(0.5, abs=1e-9)
+    com_before = pose[:3, :3] @ com + pose[:3, 3]
+    com_after = moved[:3, :3] @ com + moved[:3, 3]
+    assert np.linalg.norm(com_after - com_before) == pytest.approx(0.0005, abs=1e-12)
