@@ -28,7 +28,9 @@
 
 pub mod config_error;
 pub mod dataset;
+pub mod eval;
 pub mod geometry;
+pub mod placement;
 pub mod seed;
 pub mod shapes;
 pub mod sim;

@@ -6,9 +6,12 @@
 
 mod dataset;
 mod demo;
+mod eval;
 mod judge;
+mod place;
 mod render;
 mod shapes;
+mod train;
 
 use clap::{Parser, Subcommand};
 
@@ -34,6 +37,12 @@ enum Command {
     /// Generate the placement dataset.
     #[command(subcommand)]
     Dataset(dataset::DatasetCommand),
+    /// Predict stable placements of an object cloud on a support cloud.
+    Place(place::PlaceArgs),
+    /// Evaluate placement methods on a held-out dataset (the paper's Tables 1–2).
+    Eval(eval::EvalArgs),
+    /// Train the classical baselines' models (the Jiang et al. SVM).
+    Train(train::TrainArgs),
 }
 
 /// Marks an error as caused by bad input (arguments, files), which exits with code 2.
@@ -60,5 +69,8 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Judge(args) => judge::run(args),
         Command::Render(args) => render::run(args),
         Command::Dataset(cmd) => dataset::run(cmd),
+        Command::Place(args) => place::run(args),
+        Command::Eval(args) => eval::run(args),
+        Command::Train(args) => train::run(args),
     }
 }

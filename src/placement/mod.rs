@@ -1,0 +1,71 @@
+//! Stable-placement prediction from partial point clouds: the learned proposal network and
+//! stability classifier (ONNX), CEM refinement, and the paper's baselines.
+//!
+//! **Owns:** turning an object cloud and a support cloud into scored rigid placements of the object.
+//! **Must not touch:** ground-truth meshes of the scene (only clouds come in), physics (the judge is
+//! `sim`), the robot.
+//! **Main types:** [`PlacementQuery`], [`ScoredPlacement`], [`Placer`], [`PlacementError`].
+//!
+//! Frames: both clouds of a query are in one frame (the world). A placement is the rigid motion `T`
+//! in that frame that takes the object from where it was observed to where it is placed
+//! (placed point = `T` · observed point). When both clouds were rendered with their shapes at the
+//! identity (as `regrasp dataset` and `regrasp shapes export` do), `T` is the object's pose in the
+//! support's frame, which is what `regrasp judge` reads. The preprocessing shared with the Python
+//! training code (FPS order, centring, the 6-vector of a pose) is in [`preprocess`] and
+//! `docs/placement.md`.
+
+pub mod baselines;
+pub mod cem;
+pub mod jiang;
+pub mod learned;
+pub mod models;
+pub mod preprocess;
+
+use crate::geometry::{PointCloud, Pose};
+use crate::seed::Rng;
+
+/// One placement question: where can this object rest on this support?
+#[derive(Debug, Clone)]
+pub struct PlacementQuery {
+    /// The object's partial cloud, world frame.
+    pub object: PointCloud,
+    /// The support's partial cloud (a mug, a bowl, a box, or a patch of table), world frame.
+    pub support: PointCloud,
+}
+
+/// A proposed placement with the method's confidence that it is stable.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ScoredPlacement {
+    /// World-frame rigid motion taking the observed object to its placed pose.
+    pub placement: Pose,
+    /// Stability score in [0, 1] (the classifier's stable probability; 1 for methods without one).
+    pub score: f64,
+}
+
+/// A placement method: the learned predictor or one of the paper's baselines.
+pub trait Placer {
+    /// The method's name as the CLI spells it (`learned`, `random`, `jiang`, `heuristic`).
+    fn name(&self) -> &'static str;
+
+    /// Proposes `n` placements for the query, best first is not required; every random choice
+    /// comes from `rng`.
+    fn place(&self, query: &PlacementQuery, n: usize, rng: &mut Rng) -> Result<Vec<ScoredPlacement>, PlacementError>;
+}
+
+/// Why a placement query failed.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum PlacementError {
+    /// A cloud of the query has no points.
+    #[error("the {which} cloud is empty; a placement needs at least one observed point of each")]
+    EmptyCloud {
+        /// `object` or `support`.
+        which: &'static str,
+    },
+    /// A model file is missing, corrupt or does not run.
+    #[error(transparent)]
+    Model(#[from] models::ModelError),
+    /// The Jiang et al. baseline's classifier failed.
+    #[error(transparent)]
+    Jiang(#[from] jiang::JiangError),
+}
