@@ -419,17 +419,11 @@ fn handle_overlap(spoon: &Shape, mug: &Shape, pose: &Pose, drop_height: f64) -> 
         .penetration_with(&raised, &BodyModel::new(mug).unwrap(), &Pose::identity())
 }
 
-// Finding (review item 7): spoon Test 0's handle sheet is 2.04 mm thick. With its top face 0.5 mm
-// under the rim at the raised release pose the overlap with the wall is 2.54 mm (sheet + gap: the
-// cheapest way out is up over the rim), below the 3 mm `penetration_tolerance`, so the pose is NOT
-// rejected: the judge runs it (here the spoon, mostly outside the mug, falls: `object_moved`).
-// The tolerance lets through handles whose top is within 3 mm − sheet (0.96 mm here) of the rim at
-// the raised pose, i.e. 10–10.96 mm under it at the tested pose (less lift, and the 1 cm lift alone
-// already lets the pose through: protocol deviation 4). The default is left unchanged while the
-// PyBullet cross-check runs; un-ignore this test if the tolerance is lowered below the sheet.
+// Spoon Test 0's handle sheet is 2.04 mm thick. With its top face 0.5 mm under the rim at the
+// raised release pose the overlap with the wall is 2.54 mm (sheet + gap: the cheapest way out is up
+// over the rim), within the 3 mm `penetration_tolerance`, but deeper than the sheet is wide along
+// the contact normal: the handle has gone through the wall, and the thin-piece limit rejects it.
 #[test]
-#[ignore = "finding: a 2.04 mm spoon handle through the mug wall 0.5 mm under the rim overlaps 2.54 mm \
-            < the 3 mm penetration_tolerance and is not rejected (see the comment above)"]
 fn a_spoon_handle_through_the_mug_wall_just_below_the_rim_is_rejected() {
     let (spoon, mug) = spoon_and_mug();
     let settings = JudgeSettings::default();
@@ -462,7 +456,8 @@ fn a_spoon_handle_through_the_mug_wall_is_rejected_once_the_overlap_exceeds_the_
         }
         other => panic!("expected penetration, got {other:?}"),
     }
-    // 0.5 mm under the rim it overlaps less (sheet + 0.5 mm): caught only by a tighter tolerance.
+    // 0.5 mm under the rim it overlaps less (sheet + 0.5 mm): within the tolerance, caught by the
+    // thin-piece limit (the test above) and also by a tolerance under the sheet.
     let (pose, _) = spoon_handle_through_the_wall(&spoon, &mug, 0.0005, drop);
     let tight = regrasp::sim::RawJudgeSettings {
         penetration_tolerance: 0.5 * sheet,

@@ -63,7 +63,8 @@ pub enum Reason {
     Penetration {
         /// The deepest overlap, m.
         depth: f64,
-        /// The tolerance it exceeds, m.
+        /// The limit it exceeds: `penetration_tolerance`, or the width of the thinner piece along
+        /// the contact normal where that is smaller, m.
         tolerance: f64,
     },
     /// The object's centre of mass drifted beyond the limit.
@@ -491,16 +492,17 @@ impl StabilityJudge {
         let released_in_world = Translation3::new(0.0, 0.0, r.drop_height) * placed_in_world;
 
         // Initial penetration, at the raised pose.
-        let mut depth = object_model.table_penetration(&released_in_world);
-        if let Some((m, pose)) = &support_model {
-            depth = depth.max(object_model.penetration_with(&released_in_world, m, pose));
-        }
-        if depth > r.penetration_tolerance {
+        let overlap = object_model.worst_overlap(
+            &released_in_world,
+            support_model.as_ref().map(|(m, pose)| (m.as_ref(), pose)),
+            r.penetration_tolerance,
+        );
+        if let Some(overlap) = overlap.filter(|o| o.exceeds()) {
             return Ok(Verdict {
                 stable: false,
                 reason: Reason::Penetration {
-                    depth,
-                    tolerance: r.penetration_tolerance,
+                    depth: overlap.depth,
+                    tolerance: overlap.limit,
                 },
                 object_motion: Motion::default(),
                 support_motion: Motion::default(),

@@ -64,7 +64,26 @@ pub struct BodyModel {
     compound: SharedShape,
     hulls: Vec<SharedShape>,
     vertices: Vec<Point3<f64>>,
+    /// `part_ranges[i]` is hull i's slice of `vertices`.
+    part_ranges: Vec<std::ops::Range<usize>>,
     mass: rp::MassProperties,
+}
+
+/// An overlap between two bodies and the depth it may reach before it counts as a penetration.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Overlap {
+    /// How deep the pieces overlap, m.
+    pub depth: f64,
+    /// The most this contact may overlap: the tolerance, or less where a piece is thinner than
+    /// that along the contact normal, m.
+    pub limit: f64,
+}
+
+impl Overlap {
+    /// Whether the overlap is deeper than its limit.
+    pub fn exceeds(&self) -> bool {
+        self.depth > self.limit
+    }
 }
 
 impl std::fmt::Debug for BodyModel {
@@ -88,6 +107,7 @@ impl BodyModel {
         }
         let mut hulls = Vec::with_capacity(shape.parts.len());
         let mut vertices = Vec::new();
+        let mut part_ranges = Vec::with_capacity(shape.parts.len());
         let mut mass = rp::MassProperties::default();
         for (i, part) in shape.parts.iter().enumerate() {
             if !(part.density.is_finite() && part.density > 0.0) {
@@ -108,7 +128,9 @@ impl BodyModel {
             let points: Vec<rp::Vector> = part.vertices.iter().map(to_glam_point).collect();
             let hull = SharedShape::convex_hull(&points).ok_or_else(degenerate)?;
             let poly = hull.as_convex_polyhedron().ok_or_else(degenerate)?;
+            let start = vertices.len();
             vertices.extend(poly.points().iter().map(|p| from_glam_point(*p)));
+            part_ranges.push(start..vertices.len());
             mass += hull.mass_properties(part.density as f32);
             hulls.push(hull);
         }
@@ -118,6 +140,7 @@ impl BodyModel {
             compound,
             hulls,
             vertices,
+            part_ranges,
             mass,
         })
     }
@@ -140,6 +163,83 @@ impl BodyModel {
             .map(|p| (self_in_world * p).z)
             .fold(f64::INFINITY, f64::min);
         (-lowest).max(0.0)
+    }
+
+    /// Width of hull `part`, at `self_in_world`, along the world direction `normal` (unit), m.
+    fn part_width_along(&self, part: usize, self_in_world: &Pose, normal: &Vector3<f64>) -> f64 {
+        let local = self_in_world.rotation.inverse() * normal;
+        let (lo, hi) = self.vertices[self.part_ranges[part].clone()]
+            .iter()
+            .map(|p| p.coords.dot(&local))
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), d| (lo.min(d), hi.max(d)));
+        hi - lo
+    }
+
+    /// The overlap of `self` at `self_in_world` with the table top and with `other` that most
+    /// exceeds its limit (`None` if nothing overlaps). A contact's limit is `tolerance`, or the
+    /// width of the thinner of its two pieces along the contact normal when that is smaller: an
+    /// overlap deeper than a piece is wide cannot be that piece resting against the other's
+    /// surface, it has gone through (a 2 mm spoon handle through a mug wall just below the rim).
+    /// The table is a thick slab, so only the object piece's width counts there.
+    pub fn worst_overlap(
+        &self,
+        self_in_world: &Pose,
+        other: Option<(&BodyModel, &Pose)>,
+        tolerance: f64,
+    ) -> Option<Overlap> {
+        let mut worst: Option<Overlap> = None;
+        let mut consider = |o: Overlap| {
+            let score = |o: &Overlap| o.depth - o.limit;
+            if worst.as_ref().is_none_or(|w| score(&o) > score(w)) {
+                worst = Some(o);
+            }
+        };
+        let up = Vector3::z();
+        for part in 0..self.hulls.len() {
+            let lowest = self.vertices[self.part_ranges[part].clone()]
+                .iter()
+                .map(|p| (self_in_world * p).z)
+                .fold(f64::INFINITY, f64::min);
+            if lowest < 0.0 {
+                let width = self.part_width_along(part, self_in_world, &up);
+                consider(Overlap {
+                    depth: -lowest,
+                    limit: tolerance.min(width),
+                });
+            }
+        }
+        let Some((other, other_in_world)) = other else {
+            return worst;
+        };
+        let a_pose = to_glam_pose(self_in_world);
+        let b_pose = to_glam_pose(other_in_world);
+        let b_aabbs: Vec<_> = other.hulls.iter().map(|h| h.compute_aabb(&b_pose)).collect();
+        for (ia, a) in self.hulls.iter().enumerate() {
+            let a_aabb = a.compute_aabb(&a_pose);
+            for (ib, (b, b_aabb)) in other.hulls.iter().zip(&b_aabbs).enumerate() {
+                if !rapier3d::parry::bounding_volume::BoundingVolume::intersects(&a_aabb, b_aabb) {
+                    continue;
+                }
+                let Ok(Some(c)) = rapier3d::parry::query::contact(&a_pose, a.as_ref(), &b_pose, b.as_ref(), 0.0) else {
+                    continue;
+                };
+                if c.dist >= 0.0 {
+                    continue;
+                }
+                let normal = from_glam_vector(c.normal1);
+                let Some(normal) = normal.try_normalize(1e-12) else {
+                    continue;
+                };
+                let width = self
+                    .part_width_along(ia, self_in_world, &normal)
+                    .min(other.part_width_along(ib, other_in_world, &normal));
+                consider(Overlap {
+                    depth: -(c.dist as f64),
+                    limit: tolerance.min(width),
+                });
+            }
+        }
+        worst
     }
 
     /// The deepest overlap between any part of `self` at `self_in_world` and any part of `other`
