@@ -11,6 +11,7 @@ pub mod noise;
 pub mod physics;
 pub mod scene;
 pub mod settings;
+pub mod verdict;
 
 pub use camera::{DepthCamera, Intrinsics, Rendering, render_object_clouds};
 pub use judge::{Motion, Reason, RobustVerdict, StabilityJudge, Trial, Verdict};
