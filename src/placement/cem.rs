@@ -1,1 +1,349 @@
-//! Placeholder: being written.
+//! Cross-entropy-method refinement of proposed placements, the classifier's stable probability
+//! being the value to maximise.
+//!
+//! **Owns:** [`CemSettings`] (defaults, validation) and the search loop: sampling, elite
+//! selection, mean/std updates, keeping the best candidate seen. **Must not touch:** the networks
+//! themselves (the value comes in as a closure), files.
+//!
+//! **Main types:** [`CemSettings`], [`Refined`]; function [`refine`].
+//!
+//! The search variable of each proposal is the 6-vector `δ = [δt (m), δr (rad)]` of a correction
+//! of the proposal `(t₀, R₀)` (a centred placement `T_c`): the candidate is
+//! `(t₀ + δt, exp(δr) · R₀)`, i.e. a shift in the support's centred frame and a rotation about the
+//! placed object's centred origin. `δ` starts at mean 0 with the initial stds, every draw's
+//! perturbation is clipped per dimension, the mean moves to the log-rank-weighted mean of the
+//! elites, and the std to their weighted spread around the old mean (floored at `min_std`). This
+//! is the paper's search (`ES.py`) with two documented changes: the space is the tangent space at
+//! the proposal instead of Euler angles, and the **unrefined proposal is scored too** (the official
+//! code injects a near-identity "elite" instead and never scores the proposal). Each proposal's
+//! result is the best candidate seen over all iterations. All proposals are searched together: one
+//! value call per generation covers every proposal's population.
+
+use super::PlacementError;
+use crate::geometry::Pose;
+use crate::seed::Rng;
+use nalgebra::{Translation3, UnitQuaternion, Vector3};
+use rand_distr::{Distribution, StandardNormal};
+
+/// The search parameters (the paper's test-time setting by default).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CemSettings {
+    /// Generations (default 1, as the paper's evaluation; 0 = score the proposals only).
+    pub iterations: usize,
+    /// Candidates drawn per proposal and generation (default 4, ≥ 1).
+    pub population: usize,
+    /// Elites that set the next mean (default 2, 1 ..= population).
+    pub elites: usize,
+    /// Initial std of the translation correction, m (default 0.01).
+    pub initial_std_translation: f64,
+    /// Initial std of the rotation correction, rad (default 0.01).
+    pub initial_std_rotation: f64,
+    /// Bound of each translation perturbation per axis, m (default 0.003, the paper's clip).
+    pub clip_translation: f64,
+    /// Bound of each rotation perturbation per axis, rad (default 0.003, the paper's clip).
+    pub clip_rotation: f64,
+    /// Floor of every std after an update, m or rad (default 0.001).
+    pub min_std: f64,
+}
+
+impl Default for CemSettings {
+    fn default() -> Self {
+        CemSettings {
+            iterations: 1,
+            population: 4,
+            elites: 2,
+            initial_std_translation: 0.01,
+            initial_std_rotation: 0.01,
+            clip_translation: 0.003,
+            clip_rotation: 0.003,
+            min_std: 0.001,
+        }
+    }
+}
+
+impl CemSettings {
+    /// Checks every field; the error names the first one out of range.
+    pub fn validate(&self) -> Result<(), PlacementError> {
+        let bad = |field: &'static str, value: f64, expected: &'static str| {
+            Err(PlacementError::BadSetting { field, value, expected })
+        };
+        if self.iterations > 100 {
+            return bad("cem.iterations", self.iterations as f64, "0 ..= 100");
+        }
+        if !(1..=1000).contains(&self.population) {
+            return bad("cem.population", self.population as f64, "1 ..= 1000");
+        }
+        if !(1..=self.population).contains(&self.elites) {
+            return bad("cem.elites", self.elites as f64, "1 ..= population");
+        }
+        let lengths = [
+            ("cem.initial_std_translation", self.initial_std_translation, "0 ..= 1 m"),
+            ("cem.initial_std_rotation", self.initial_std_rotation, "0 ..= 1 rad"),
+            ("cem.clip_translation", self.clip_translation, "0 ..= 1 m"),
+            ("cem.clip_rotation", self.clip_rotation, "0 ..= 1 rad"),
+            ("cem.min_std", self.min_std, "0 ..= 1"),
+        ];
+        for (field, v, expected) in lengths {
+            if !(v.is_finite() && (0.0..=1.0).contains(&v)) {
+                return bad(field, v, expected);
+            }
+        }
+        Ok(())
+    }
+
+    /// Value evaluations per proposal: the unrefined proposal plus `iterations · population`.
+    pub fn evaluations_per_proposal(&self) -> usize {
+        1 + self.iterations * self.population
+    }
+}
+
+/// The outcome for one proposal.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Refined {
+    /// The best candidate seen, same frames as the proposal.
+    pub placement: Pose,
+    /// Its value (stable probability).
+    pub value: f64,
+    /// The unrefined proposal's value.
+    pub initial_value: f64,
+}
+
+/// The candidate for correction `delta` of `proposal` (see the module doc).
+pub fn apply_correction(proposal: &Pose, delta: &[f64; 6]) -> Pose {
+    let t = proposal.translation.vector + Vector3::new(delta[0], delta[1], delta[2]);
+    let r = UnitQuaternion::from_scaled_axis(Vector3::new(delta[3], delta[4], delta[5])) * proposal.rotation;
+    Pose::from_parts(Translation3::from(t), r)
+}
+
+/// Refines every proposal (centred placements, or any frame the value understands). `value` gets
+/// a batch of candidates and returns one value per candidate, higher is better; it is called once
+/// for the unrefined proposals and once per generation for all proposals' populations together.
+/// Random draws come from `rng`, in a fixed order (generation, proposal, member, dimension).
+pub fn refine<E>(
+    proposals: &[Pose],
+    settings: &CemSettings,
+    rng: &mut Rng,
+    mut value: impl FnMut(&[Pose]) -> Result<Vec<f64>, E>,
+) -> Result<Vec<Refined>, E>
+where
+    E: From<PlacementError>,
+{
+    settings.validate()?;
+    let n = proposals.len();
+    if n == 0 {
+        return Ok(Vec::new());
+    }
+    let initial = value(proposals)?;
+    check_len(initial.len(), n)?;
+    let mut best: Vec<Refined> = proposals
+        .iter()
+        .zip(&initial)
+        .map(|(p, &v)| Refined {
+            placement: *p,
+            value: v,
+            initial_value: v,
+        })
+        .collect();
+    let (st, sr) = (settings.initial_std_translation, settings.initial_std_rotation);
+    let mut mean = vec![[0.0f64; 6]; n];
+    let mut std = vec![[st, st, st, sr, sr, sr]; n];
+    let clip = [
+        settings.clip_translation,
+        settings.clip_translation,
+        settings.clip_translation,
+        settings.clip_rotation,
+        settings.clip_rotation,
+        settings.clip_rotation,
+    ];
+    let m = settings.population;
+    let weights = elite_weights(settings.elites);
+    for _ in 0..settings.iterations {
+        let mut deltas = Vec::with_capacity(n * m);
+        for (mu, sd) in mean.iter().zip(&std) {
+            for _ in 0..m {
+                let mut d = [0.0f64; 6];
+                for k in 0..6 {
+                    let eps: f64 = StandardNormal.sample(rng);
+                    d[k] = mu[k] + (sd[k] * eps).clamp(-clip[k], clip[k]);
+                }
+                deltas.push(d);
+            }
+        }
+        let candidates: Vec<Pose> = deltas
+            .iter()
+            .enumerate()
+            .map(|(i, d)| apply_correction(&proposals[i / m], d))
+            .collect();
+        let values = value(&candidates)?;
+        check_len(values.len(), candidates.len())?;
+        for i in 0..n {
+            let vals = &values[i * m..(i + 1) * m];
+            let ds = &deltas[i * m..(i + 1) * m];
+            // Members by decreasing value; ties (and NaN) keep draw order.
+            let mut order: Vec<usize> = (0..m).collect();
+            order.sort_by(|&a, &b| vals[b].partial_cmp(&vals[a]).unwrap_or(std::cmp::Ordering::Equal));
+            if let Some(&top) = order.first()
+                && vals[top] > best[i].value
+            {
+                best[i].value = vals[top];
+                best[i].placement = candidates[i * m + top];
+            }
+            let old = mean[i];
+            let mut new_mean = [0.0f64; 6];
+            let mut var = [0.0f64; 6];
+            for (w, &j) in weights.iter().zip(&order) {
+                for k in 0..6 {
+                    new_mean[k] += w * ds[j][k];
+                    var[k] += w * (ds[j][k] - old[k]).powi(2);
+                }
+            }
+            mean[i] = new_mean;
+            for k in 0..6 {
+                std[i][k] = var[k].sqrt().max(settings.min_std);
+            }
+        }
+    }
+    Ok(best)
+}
+
+/// Log-rank weights `ln((e + 1) / i)`, i = 1..=e, normalised (e = 2: ≈ 0.73, 0.27).
+fn elite_weights(elites: usize) -> Vec<f64> {
+    let e = elites as f64;
+    let raw: Vec<f64> = (1..=elites).map(|i| ((e + 1.0) / i as f64).ln()).collect();
+    let sum: f64 = raw.iter().sum();
+    raw.iter().map(|w| w / sum).collect()
+}
+
+fn check_len(found: usize, expected: usize) -> Result<(), PlacementError> {
+    if found == expected {
+        Ok(())
+    } else {
+        Err(PlacementError::ValueCount { found, expected })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::seed;
+
+    /// A smooth value peaked at translation `goal` (and the identity rotation).
+    fn peaked(goal: Vector3<f64>) -> impl FnMut(&[Pose]) -> Result<Vec<f64>, PlacementError> {
+        move |poses| {
+            Ok(poses
+                .iter()
+                .map(|p| {
+                    let d = (p.translation.vector - goal).norm_squared() + p.rotation.angle().powi(2) * 0.01;
+                    (-d / 1e-4).exp()
+                })
+                .collect())
+        }
+    }
+
+    #[test]
+    fn refinement_never_loses_the_proposal_and_climbs() {
+        let proposals = vec![Pose::translation(0.01, 0.0, 0.0), Pose::translation(0.0, 0.0, 0.0)];
+        let settings = CemSettings {
+            iterations: 10,
+            population: 16,
+            elites: 4,
+            clip_translation: 0.01,
+            ..CemSettings::default()
+        };
+        let mut calls = Vec::new();
+        let goal = Vector3::new(0.0, 0.0, 0.0);
+        let mut value = peaked(goal);
+        let out = refine(&proposals, &settings, &mut seed::rng(1, "test", 0), |p: &[Pose]| {
+            calls.push(p.len());
+            value(p)
+        })
+        .unwrap();
+        // One batched call for the proposals, then one per generation for all populations.
+        assert_eq!(
+            calls,
+            [2].into_iter().chain(std::iter::repeat_n(32, 10)).collect::<Vec<_>>()
+        );
+        // The second proposal is already at the peak: the unrefined candidate must be kept.
+        assert_eq!(out[1].placement, proposals[1]);
+        assert!((out[1].value - 1.0).abs() < 1e-12);
+        // The first climbs well above its start.
+        assert!(out[0].initial_value < 0.4, "{}", out[0].initial_value);
+        assert!(out[0].value > 0.9, "{}", out[0].value);
+        for r in &out {
+            assert!(r.value >= r.initial_value);
+        }
+    }
+
+    #[test]
+    fn perturbations_respect_the_clip_and_zero_iterations_only_score() {
+        let proposal = Pose::new(Vector3::new(0.1, 0.2, 0.3), Vector3::new(0.5, -0.2, 0.1));
+        let settings = CemSettings::default();
+        let mut seen = Vec::new();
+        refine(&[proposal], &settings, &mut seed::rng(2, "test", 0), |p: &[Pose]| {
+            seen.extend_from_slice(p);
+            Ok::<_, PlacementError>(vec![0.5; p.len()])
+        })
+        .unwrap();
+        assert_eq!(seen.len(), settings.evaluations_per_proposal());
+        assert_eq!(seen[0], proposal);
+        for c in &seen[1..] {
+            let dt = c.translation.vector - proposal.translation.vector;
+            assert!(dt.iter().all(|v| v.abs() <= 0.003 + 1e-12), "{dt:?}");
+            let dr = (c.rotation * proposal.rotation.inverse()).scaled_axis();
+            assert!(dr.iter().all(|v| v.abs() <= 0.003 + 1e-9), "{dr:?}");
+            assert_ne!(*c, proposal);
+        }
+        let none = CemSettings {
+            iterations: 0,
+            ..settings
+        };
+        let mut count = 0;
+        let out = refine(&[proposal], &none, &mut seed::rng(2, "test", 0), |p: &[Pose]| {
+            count += p.len();
+            Ok::<_, PlacementError>(vec![0.25; p.len()])
+        })
+        .unwrap();
+        assert_eq!((count, out[0].value, out[0].placement), (1, 0.25, proposal));
+    }
+
+    #[test]
+    fn refinement_is_reproducible_from_the_seed() {
+        let proposals = vec![Pose::translation(0.004, -0.002, 0.001); 3];
+        let settings = CemSettings {
+            iterations: 3,
+            ..CemSettings::default()
+        };
+        let run = |s| {
+            refine(
+                &proposals,
+                &settings,
+                &mut seed::rng(s, "test", 0),
+                peaked(Vector3::zeros()),
+            )
+            .unwrap()
+        };
+        assert_eq!(run(5), run(5));
+        assert_ne!(run(5), run(6));
+    }
+
+    #[test]
+    fn bad_settings_and_bad_value_counts_are_errors() {
+        let s = CemSettings {
+            elites: 5,
+            ..CemSettings::default()
+        };
+        let err = s.validate().unwrap_err().to_string();
+        assert!(err.contains("cem.elites") && err.contains('5'), "{err}");
+        let err = refine(
+            &[Pose::identity()],
+            &CemSettings::default(),
+            &mut seed::rng(0, "t", 0),
+            |_| Ok::<_, PlacementError>(vec![]),
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(err.contains("0 values") && err.contains("expected 1"), "{err}");
+        assert!((elite_weights(2)[0] - 0.7304).abs() < 1e-3);
+    }
+}

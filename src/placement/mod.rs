@@ -62,6 +62,32 @@ pub enum PlacementError {
         /// `object` or `support`.
         which: &'static str,
     },
+    /// The object and support clouds are in different frames.
+    #[error("the object cloud is in frame `{object}` and the support cloud in `{support}`, expected one frame")]
+    FrameMismatch {
+        /// The object cloud's frame.
+        object: String,
+        /// The support cloud's frame.
+        support: String,
+    },
+    /// A search or sampling setting is out of range.
+    #[error("{field} = {value}, expected {expected}")]
+    BadSetting {
+        /// Dotted name of the setting (`cem.elites`).
+        field: &'static str,
+        /// The value given.
+        value: f64,
+        /// The accepted range.
+        expected: &'static str,
+    },
+    /// A value function returned the wrong number of values (an internal contract).
+    #[error("the value function returned {found} values, expected {expected}")]
+    ValueCount {
+        /// Values returned.
+        found: usize,
+        /// Candidates given.
+        expected: usize,
+    },
     /// A model file is missing, corrupt or does not run.
     #[error(transparent)]
     Model(#[from] models::ModelError),

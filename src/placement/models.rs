@@ -1,6 +1,1056 @@
-//! Placeholder: being written.
+//! Loading and running the two placement networks (ONNX): the proposal network and the stability
+//! classifier, with tract (default) or ONNX Runtime (cargo feature `ort`).
+//!
+//! **Owns:** `models/manifest.json` reading and validation, the sha256 check of every model file
+//! before it is parsed, the input/output names and shapes of the placement contract
+//! (`docs/placement.md`), mini-batching of classifier calls. **Must not touch:** point
+//! preprocessing (that is [`super::preprocess`]), randomness, search.
+//!
+//! **Main types:** [`PlacementModels`], [`ProposalNet`], [`StabilityClassifier`], [`Backend`],
+//! [`Manifest`], [`ModelError`].
+//!
+//! The model folder is, in order of precedence: the caller's argument (`--models DIR` in the CLI),
+//! the environment variable [`MODELS_ENV`] (`REGRASP_MODELS`), then [`DEFAULT_MODEL_DIR`] (the
+//! crate's `models/`). Each graph is planned once with symbolic batch dimensions, so one plan
+//! serves any number of noise rows or candidates.
+
+use super::preprocess::{POINTS_PER_CLOUD, PreparedCloud};
+use sha2::{Digest as _, Sha256};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+/// The crate's shipped model folder (`<crate>/models`).
+pub const DEFAULT_MODEL_DIR: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/models");
+
+/// Environment variable that overrides [`DEFAULT_MODEL_DIR`] when no folder is given.
+pub const MODELS_ENV: &str = "REGRASP_MODELS";
+
+/// Environment variable naming the ONNX Runtime shared library for the `ort` back end.
+pub const ORT_DYLIB_ENV: &str = "ORT_DYLIB_PATH";
+
+/// The manifest's `format` value.
+pub const MANIFEST_FORMAT: &str = "regrasp-placement-models";
+
+/// The manifest `version` this code reads.
+pub const MANIFEST_VERSION: u64 = 1;
+
+/// Rows of one classifier candidate: the posed object's points then the support's.
+pub const CLASSIFIER_ROWS: usize = 2 * POINTS_PER_CLOUD;
+
+/// Default classifier mini-batch (candidates per call), as the paper's code.
+pub const DEFAULT_CLASSIFIER_BATCH: usize = 64;
 
 /// Why a model could not be loaded or run.
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
-pub enum ModelError {}
+pub enum ModelError {
+    /// The manifest could not be read.
+    #[error("cannot read the model manifest {path}")]
+    ManifestRead {
+        /// The manifest file.
+        path: PathBuf,
+        /// The cause.
+        #[source]
+        source: std::io::Error,
+    },
+    /// The manifest is not valid JSON of the expected shape.
+    #[error("{path}: not a valid model manifest")]
+    ManifestParse {
+        /// The manifest file.
+        path: PathBuf,
+        /// The cause.
+        #[source]
+        source: serde_json::Error,
+    },
+    /// A manifest field has a value this code does not accept.
+    #[error("{path}: {field} = {found}, expected {expected}")]
+    BadManifest {
+        /// The manifest file.
+        path: PathBuf,
+        /// Dotted field path (`files.proposal.sha256`).
+        field: &'static str,
+        /// The value found.
+        found: String,
+        /// What was expected.
+        expected: &'static str,
+    },
+    /// A model file named by the manifest does not exist.
+    #[error("model file {path} is missing (expected sha256 {expected_sha256})")]
+    MissingFile {
+        /// The model file.
+        path: PathBuf,
+        /// The sha256 the manifest records for it.
+        expected_sha256: String,
+    },
+    /// A model file exists but cannot be read.
+    #[error("cannot read model file {path} (expected sha256 {expected_sha256})")]
+    ReadFile {
+        /// The model file.
+        path: PathBuf,
+        /// The sha256 the manifest records for it.
+        expected_sha256: String,
+        /// The cause.
+        #[source]
+        source: std::io::Error,
+    },
+    /// A model file's content differs from the manifest.
+    #[error("model file {path} has sha256 {found}, expected {expected} (corrupt or replaced; re-export or restore it)")]
+    Sha256Mismatch {
+        /// The model file.
+        path: PathBuf,
+        /// The file's sha256.
+        found: String,
+        /// The manifest's sha256.
+        expected: String,
+    },
+    /// The back end could not parse or plan a model file.
+    #[error("cannot load model {path} with {backend}")]
+    Load {
+        /// The model file.
+        path: PathBuf,
+        /// The back end.
+        backend: Backend,
+        /// The back end's error.
+        #[source]
+        source: Box<dyn std::error::Error + Send + Sync>,
+    },
+    /// A model's inputs are not those of the placement contract.
+    #[error("model {path}: inputs {found:?}, expected {expected:?}")]
+    BadInputs {
+        /// The model file.
+        path: PathBuf,
+        /// The model's input names, in order.
+        found: Vec<String>,
+        /// The contract's input names.
+        expected: Vec<&'static str>,
+    },
+    /// Running a model failed.
+    #[error("running model {path} with {backend} failed")]
+    Run {
+        /// The model file.
+        path: PathBuf,
+        /// The back end.
+        backend: Backend,
+        /// The back end's error.
+        #[source]
+        source: Box<dyn std::error::Error + Send + Sync>,
+    },
+    /// A model returned an output of the wrong shape.
+    #[error("model {path}: output {output} has shape {found:?}, expected {expected:?}")]
+    OutputShape {
+        /// The model file.
+        path: PathBuf,
+        /// The output's name.
+        output: &'static str,
+        /// The shape found.
+        found: Vec<usize>,
+        /// The shape expected.
+        expected: Vec<usize>,
+    },
+    /// A model returned NaN or an infinity.
+    #[error("model {path}: output {output} entry {index} is {value}, expected a finite number")]
+    NonFiniteOutput {
+        /// The model file.
+        path: PathBuf,
+        /// The output's name.
+        output: &'static str,
+        /// Flat index of the entry.
+        index: usize,
+        /// The value.
+        value: f32,
+    },
+    /// A caller passed inputs of the wrong size.
+    #[error("model {path}: input {input} has {found} values, expected {expected}")]
+    InputSize {
+        /// The model file.
+        path: PathBuf,
+        /// The input's name.
+        input: &'static str,
+        /// Values given.
+        found: usize,
+        /// Values expected (or a multiple of it, for batched inputs).
+        expected: usize,
+    },
+    /// The `ort` back end was asked for but is not available.
+    #[error("the ort back end is unavailable: {reason}")]
+    OrtUnavailable {
+        /// Why (feature not compiled in, `ORT_DYLIB_PATH` unset, library not loadable).
+        reason: String,
+    },
+}
+
+/// Which inference engine runs the graphs.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum Backend {
+    /// tract-onnx, pure Rust, no set-up (the default).
+    #[default]
+    Tract,
+    /// ONNX Runtime, loaded at run time from [`ORT_DYLIB_ENV`]; needs the cargo feature `ort`.
+    Ort,
+}
+
+impl std::fmt::Display for Backend {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Backend::Tract => "tract",
+            Backend::Ort => "ort",
+        })
+    }
+}
+
+impl std::str::FromStr for Backend {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "tract" => Ok(Backend::Tract),
+            "ort" => Ok(Backend::Ort),
+            other => Err(format!("unknown back end `{other}`, expected tract or ort")),
+        }
+    }
+}
+
+/// One model file entry of the manifest.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct ManifestFile {
+    /// File name relative to the manifest's folder.
+    pub path: String,
+    /// Lower-case hex sha256 of the file.
+    pub sha256: String,
+    /// File size, bytes.
+    pub bytes: u64,
+}
+
+/// The two model files of the manifest.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct ManifestFiles {
+    /// `placement-proposal.onnx`.
+    pub proposal: ManifestFile,
+    /// `placement-classifier.onnx`.
+    pub classifier: ManifestFile,
+}
+
+/// `models/manifest.json` (written by `tools/train/export.py`).
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Manifest {
+    /// Always [`MANIFEST_FORMAT`].
+    pub format: String,
+    /// Always [`MANIFEST_VERSION`].
+    pub version: u64,
+    /// Architecture tag (`regrasp-small-v1`).
+    pub architecture: String,
+    /// Points per prepared cloud; must be [`POINTS_PER_CLOUD`].
+    pub points_per_cloud: usize,
+    /// The model files.
+    pub files: ManifestFiles,
+    /// How the models were trained (free-form, recorded only).
+    #[serde(default)]
+    pub training: serde_json::Value,
+}
+
+impl Manifest {
+    /// Reads and validates `dir/manifest.json`.
+    pub fn load(dir: &Path) -> Result<Manifest, ModelError> {
+        let path = dir.join("manifest.json");
+        let text = std::fs::read_to_string(&path).map_err(|source| ModelError::ManifestRead {
+            path: path.clone(),
+            source,
+        })?;
+        let manifest: Manifest = serde_json::from_str(&text).map_err(|source| ModelError::ManifestParse {
+            path: path.clone(),
+            source,
+        })?;
+        manifest.validate(&path)?;
+        Ok(manifest)
+    }
+
+    fn validate(&self, path: &Path) -> Result<(), ModelError> {
+        let bad = |field: &'static str, found: String, expected: &'static str| {
+            Err(ModelError::BadManifest {
+                path: path.to_path_buf(),
+                field,
+                found,
+                expected,
+            })
+        };
+        if self.format != MANIFEST_FORMAT {
+            return bad("format", format!("{:?}", self.format), "\"regrasp-placement-models\"");
+        }
+        if self.version != MANIFEST_VERSION {
+            return bad("version", self.version.to_string(), "1");
+        }
+        if self.points_per_cloud != POINTS_PER_CLOUD {
+            return bad("points_per_cloud", self.points_per_cloud.to_string(), "1024");
+        }
+        let files = [
+            ("files.proposal.path", "files.proposal.sha256", &self.files.proposal),
+            (
+                "files.classifier.path",
+                "files.classifier.sha256",
+                &self.files.classifier,
+            ),
+        ];
+        for (path_field, sha_field, file) in files {
+            let p = Path::new(&file.path);
+            let plain = !file.path.is_empty() && p.components().all(|c| matches!(c, std::path::Component::Normal(_)));
+            if !plain {
+                return bad(
+                    path_field,
+                    format!("{:?}", file.path),
+                    "a file name inside the model folder",
+                );
+            }
+            let hex = file.sha256.len() == 64 && file.sha256.bytes().all(|b| b.is_ascii_hexdigit());
+            if !hex {
+                return bad(sha_field, format!("{:?}", file.sha256), "64 hexadecimal digits");
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The model folder to use: `explicit` when given, else `$REGRASP_MODELS` when set and not
+/// empty, else [`DEFAULT_MODEL_DIR`].
+pub fn model_dir(explicit: Option<&Path>) -> PathBuf {
+    if let Some(dir) = explicit {
+        return dir.to_path_buf();
+    }
+    match std::env::var_os(MODELS_ENV) {
+        Some(v) if !v.is_empty() => PathBuf::from(v),
+        _ => PathBuf::from(DEFAULT_MODEL_DIR),
+    }
+}
+
+/// Lower-case hex sha256 of `bytes`.
+pub fn sha256_hex(bytes: &[u8]) -> String {
+    Sha256::digest(bytes).iter().map(|b| format!("{b:02x}")).collect()
+}
+
+/// Reads a model file and checks it against its manifest entry (size, then sha256).
+fn read_checked(dir: &Path, entry: &ManifestFile) -> Result<(PathBuf, Vec<u8>), ModelError> {
+    let path = dir.join(&entry.path);
+    let expected = entry.sha256.to_ascii_lowercase();
+    let bytes = match std::fs::read(&path) {
+        Ok(b) => b,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+            return Err(ModelError::MissingFile {
+                path,
+                expected_sha256: expected,
+            });
+        }
+        Err(source) => {
+            return Err(ModelError::ReadFile {
+                path,
+                expected_sha256: expected,
+                source,
+            });
+        }
+    };
+    let found = sha256_hex(&bytes);
+    if found != expected {
+        return Err(ModelError::Sha256Mismatch { path, found, expected });
+    }
+    Ok((path, bytes))
+}
+
+/// Settings of model loading and running.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ModelSettings {
+    /// The engine (default tract).
+    pub backend: Backend,
+    /// Candidates per classifier call (default [`DEFAULT_CLASSIFIER_BATCH`], ≥ 1).
+    pub classifier_batch: usize,
+    /// Threads for inference (default: the machine's available parallelism, at most 4). tract
+    /// runs this many classifier mini-batches at once; ONNX Runtime gets it as its intra-op
+    /// thread count.
+    pub threads: usize,
+}
+
+impl Default for ModelSettings {
+    fn default() -> Self {
+        ModelSettings {
+            backend: Backend::Tract,
+            classifier_batch: DEFAULT_CLASSIFIER_BATCH,
+            threads: std::thread::available_parallelism().map_or(1, |n| n.get().min(4)),
+        }
+    }
+}
+
+/// A model planned by one back end.
+enum Engine {
+    Tract(Arc<tract_onnx::prelude::TypedSimplePlan>),
+    #[cfg(feature = "ort")]
+    Ort(std::sync::Mutex<ort::session::Session>),
+}
+
+impl std::fmt::Debug for Engine {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Engine::Tract(_) => f.write_str("Engine::Tract"),
+            #[cfg(feature = "ort")]
+            Engine::Ort(_) => f.write_str("Engine::Ort"),
+        }
+    }
+}
+
+/// One input of a run: name, shape, row-major data.
+struct Input<'a> {
+    #[cfg_attr(not(feature = "ort"), allow(dead_code))]
+    name: &'static str,
+    shape: Vec<usize>,
+    data: &'a [f32],
+}
+
+/// A loaded graph with its contract input names.
+#[derive(Debug)]
+struct Graph {
+    path: PathBuf,
+    backend: Backend,
+    engine: Engine,
+}
+
+fn boxed(e: impl Into<Box<dyn std::error::Error + Send + Sync>>) -> Box<dyn std::error::Error + Send + Sync> {
+    e.into()
+}
+
+impl Graph {
+    /// Parses and plans `bytes`. `inputs`: the contract's input names and shapes, `None` for a
+    /// dynamic (batch) dimension.
+    fn load(
+        path: PathBuf,
+        bytes: &[u8],
+        inputs: &[(&'static str, &[Option<usize>])],
+        backend: Backend,
+        threads: usize,
+    ) -> Result<Graph, ModelError> {
+        let engine = match backend {
+            Backend::Tract => Engine::Tract(load_tract(&path, bytes, inputs)?),
+            Backend::Ort => load_ort(&path, bytes, inputs, threads)?,
+        };
+        Ok(Graph { path, backend, engine })
+    }
+
+    /// Runs the graph on `inputs` (in contract order) and returns its first output's shape and data.
+    fn run(&self, inputs: &[Input<'_>]) -> Result<(Vec<usize>, Vec<f32>), ModelError> {
+        let run_err = |source| ModelError::Run {
+            path: self.path.clone(),
+            backend: self.backend,
+            source,
+        };
+        match &self.engine {
+            Engine::Tract(plan) => {
+                use tract_onnx::prelude::*;
+                let mut values: TVec<TValue> = TVec::new();
+                for input in inputs {
+                    let t = Tensor::from_shape(&input.shape, input.data).map_err(|e| run_err(boxed(e)))?;
+                    values.push(t.into_tvalue());
+                }
+                let out = plan.run(values).map_err(|e| run_err(boxed(e)))?;
+                let first = out
+                    .first()
+                    .ok_or_else(|| run_err(boxed("the model returned no output")))?;
+                let data = first
+                    .try_as_plain_ram()
+                    .and_then(|v| v.as_slice::<f32>().map(<[f32]>::to_vec))
+                    .map_err(|e| run_err(boxed(e)))?;
+                Ok((first.shape().to_vec(), data))
+            }
+            #[cfg(feature = "ort")]
+            Engine::Ort(session) => run_ort(session, inputs).map_err(run_err),
+        }
+    }
+}
+
+fn load_tract(
+    path: &Path,
+    bytes: &[u8],
+    inputs: &[(&'static str, &[Option<usize>])],
+) -> Result<Arc<tract_onnx::prelude::TypedSimplePlan>, ModelError> {
+    use tract_onnx::prelude::*;
+    let load_err = |e: TractError| ModelError::Load {
+        path: path.to_path_buf(),
+        backend: Backend::Tract,
+        source: boxed(e),
+    };
+    let mut model = tract_onnx::onnx()
+        .model_for_read(&mut std::io::Cursor::new(bytes))
+        .map_err(load_err)?;
+    let found: Vec<String> = model
+        .input_outlets()
+        .map_err(load_err)?
+        .iter()
+        .map(|o| model.node(o.node).name.clone())
+        .collect();
+    let expected: Vec<&'static str> = inputs.iter().map(|(n, _)| *n).collect();
+    if found.len() != expected.len() || found.iter().zip(&expected).any(|(f, e)| f != e) {
+        return Err(ModelError::BadInputs {
+            path: path.to_path_buf(),
+            found,
+            expected,
+        });
+    }
+    let batch = model.sym("batch");
+    for (i, (_, shape)) in inputs.iter().enumerate() {
+        let dims: TVec<TDim> = shape
+            .iter()
+            .map(|d| d.map_or_else(|| TDim::from(batch.clone()), TDim::from))
+            .collect();
+        model
+            .set_input_fact(i, InferenceFact::dt_shape(f32::datum_type(), dims))
+            .map_err(load_err)?;
+    }
+    let plan = model
+        .into_optimized()
+        .and_then(|m| m.into_runnable())
+        .map_err(load_err)?;
+    Ok(plan)
+}
+
+#[cfg(not(feature = "ort"))]
+fn load_ort(
+    _path: &Path,
+    _bytes: &[u8],
+    _inputs: &[(&'static str, &[Option<usize>])],
+    _threads: usize,
+) -> Result<Engine, ModelError> {
+    Err(ModelError::OrtUnavailable {
+        reason: "this build has no ONNX Runtime support (build with `--features ort`)".into(),
+    })
+}
+
+/// The process-wide ONNX Runtime environment (ONNX Runtime allows one per process).
+#[cfg(feature = "ort")]
+fn ort_environment() -> Result<ort::environment::Environment, ModelError> {
+    static ENV: std::sync::Mutex<Option<ort::environment::Environment>> = std::sync::Mutex::new(None);
+    let mut guard = ENV.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+    if let Some(env) = guard.as_ref() {
+        return Ok(env.clone());
+    }
+    let lib = match std::env::var_os(ORT_DYLIB_ENV) {
+        Some(v) if !v.is_empty() => PathBuf::from(v),
+        _ => {
+            return Err(ModelError::OrtUnavailable {
+                reason: format!("{ORT_DYLIB_ENV} is not set (point it at libonnxruntime.so of the onnxruntime wheel)"),
+            });
+        }
+    };
+    let env = ort::init_from(&lib)
+        .map_err(|e| ModelError::OrtUnavailable { reason: e.to_string() })?
+        .with_name("regrasp")
+        .build()
+        .map_err(|e| ModelError::OrtUnavailable {
+            reason: format!("{}: {e}", lib.display()),
+        })?;
+    *guard = Some(env.clone());
+    Ok(env)
+}
+
+#[cfg(feature = "ort")]
+fn load_ort(
+    path: &Path,
+    bytes: &[u8],
+    inputs: &[(&'static str, &[Option<usize>])],
+    threads: usize,
+) -> Result<Engine, ModelError> {
+    let env = ort_environment()?;
+    let load_err = |e: ort::Error| ModelError::Load {
+        path: path.to_path_buf(),
+        backend: Backend::Ort,
+        source: boxed(e.to_string()),
+    };
+    let session = ort::session::Session::builder(&env)
+        .map_err(load_err)?
+        .with_intra_threads(threads.max(1))
+        .map_err(|e| load_err(e.into()))?
+        .commit_from_memory(bytes)
+        .map_err(load_err)?;
+    let found: Vec<String> = session.inputs().iter().map(|i| i.name().to_string()).collect();
+    let expected: Vec<&'static str> = inputs.iter().map(|(n, _)| *n).collect();
+    if found.len() != expected.len() || found.iter().zip(&expected).any(|(f, e)| f != e) {
+        return Err(ModelError::BadInputs {
+            path: path.to_path_buf(),
+            found,
+            expected,
+        });
+    }
+    Ok(Engine::Ort(std::sync::Mutex::new(session)))
+}
+
+#[cfg(feature = "ort")]
+fn run_ort(
+    session: &std::sync::Mutex<ort::session::Session>,
+    inputs: &[Input<'_>],
+) -> Result<(Vec<usize>, Vec<f32>), Box<dyn std::error::Error + Send + Sync>> {
+    let mut values: Vec<(std::borrow::Cow<'static, str>, ort::session::SessionInputValue<'_>)> = Vec::new();
+    for input in inputs {
+        let shape: Vec<i64> = input.shape.iter().map(|&d| d as i64).collect();
+        let t = ort::value::Tensor::from_array((shape, input.data.to_vec())).map_err(|e| boxed(e.to_string()))?;
+        values.push((input.name.into(), t.into()));
+    }
+    let mut session = session.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+    let outputs = session.run(values).map_err(|e| boxed(e.to_string()))?;
+    if outputs.len() == 0 {
+        return Err(boxed("the model returned no output"));
+    }
+    let (shape, data) = outputs[0]
+        .try_extract_tensor::<f32>()
+        .map_err(|e| boxed(e.to_string()))?;
+    let shape: Vec<usize> = shape.iter().map(|&d| usize::try_from(d).unwrap_or(0)).collect();
+    Ok((shape, data.to_vec()))
+}
+
+/// Fails on the first non-finite entry of an output.
+fn check_finite(path: &Path, output: &'static str, data: &[f32]) -> Result<(), ModelError> {
+    match data.iter().position(|v| !v.is_finite()) {
+        Some(index) => Err(ModelError::NonFiniteOutput {
+            path: path.to_path_buf(),
+            output,
+            index,
+            value: data[index],
+        }),
+        None => Ok(()),
+    }
+}
+
+/// The proposal network: centred object and support clouds plus noise rows → one centred
+/// placement 6-vector per noise row.
+#[derive(Debug)]
+pub struct ProposalNet {
+    graph: Graph,
+}
+
+impl ProposalNet {
+    /// Input names of the graph, in order.
+    pub const INPUTS: [&'static str; 3] = ["object_points", "support_points", "noise"];
+
+    /// Loads the graph from `bytes` (already checked against the manifest), `path` naming it in
+    /// errors.
+    pub fn from_bytes(path: PathBuf, bytes: &[u8], settings: &ModelSettings) -> Result<ProposalNet, ModelError> {
+        let n = Some(POINTS_PER_CLOUD);
+        let inputs: [(&'static str, &[Option<usize>]); 3] = [
+            (Self::INPUTS[0], &[Some(1), n, Some(3)]),
+            (Self::INPUTS[1], &[Some(1), n, Some(3)]),
+            (Self::INPUTS[2], &[None, Some(3)]),
+        ];
+        Ok(ProposalNet {
+            graph: Graph::load(path, bytes, &inputs, settings.backend, settings.threads)?,
+        })
+    }
+
+    /// The 6-vectors `[t (m), axis-angle (rad)]` of the centred placements `T_c` (object centred
+    /// frame → support centred frame), one per row of `noise` (z ~ N(0, I); by convention the
+    /// first row is zero). Both clouds must have [`POINTS_PER_CLOUD`] points. One call of the
+    /// graph for all rows.
+    pub fn propose(
+        &self,
+        object: &PreparedCloud,
+        support: &PreparedCloud,
+        noise: &[[f32; 3]],
+    ) -> Result<Vec<[f32; 6]>, ModelError> {
+        if noise.is_empty() {
+            return Ok(Vec::new());
+        }
+        let path = &self.graph.path;
+        for (name, cloud) in [(Self::INPUTS[0], object), (Self::INPUTS[1], support)] {
+            if cloud.len() != POINTS_PER_CLOUD {
+                return Err(ModelError::InputSize {
+                    path: path.clone(),
+                    input: name,
+                    found: cloud.len() * 3,
+                    expected: POINTS_PER_CLOUD * 3,
+                });
+            }
+        }
+        let (obj, sup) = (object.flat(), support.flat());
+        let z: Vec<f32> = noise.iter().flatten().copied().collect();
+        let (shape, data) = self.graph.run(&[
+            Input {
+                name: Self::INPUTS[0],
+                shape: vec![1, POINTS_PER_CLOUD, 3],
+                data: &obj,
+            },
+            Input {
+                name: Self::INPUTS[1],
+                shape: vec![1, POINTS_PER_CLOUD, 3],
+                data: &sup,
+            },
+            Input {
+                name: Self::INPUTS[2],
+                shape: vec![noise.len(), 3],
+                data: &z,
+            },
+        ])?;
+        let expected = vec![noise.len(), 6];
+        if shape != expected || data.len() != noise.len() * 6 {
+            return Err(ModelError::OutputShape {
+                path: path.clone(),
+                output: "poses",
+                found: shape,
+                expected,
+            });
+        }
+        check_finite(path, "poses", &data)?;
+        Ok(data
+            .chunks_exact(6)
+            .map(|c| [c[0], c[1], c[2], c[3], c[4], c[5]])
+            .collect())
+    }
+}
+
+/// The stability classifier: candidates of 2048 rows `[x, y, z, mask]` (posed centred object,
+/// mask 1, then centred support, mask 0) → one stable logit per candidate.
+#[derive(Debug)]
+pub struct StabilityClassifier {
+    graph: Graph,
+    batch: usize,
+    threads: usize,
+}
+
+impl StabilityClassifier {
+    /// Input name of the graph.
+    pub const INPUT: &'static str = "points";
+
+    /// Loads the graph from `bytes` (already checked against the manifest), `path` naming it in
+    /// errors.
+    pub fn from_bytes(
+        path: PathBuf,
+        bytes: &[u8],
+        settings: &ModelSettings,
+    ) -> Result<StabilityClassifier, ModelError> {
+        let inputs: [(&'static str, &[Option<usize>]); 1] = [(Self::INPUT, &[None, Some(CLASSIFIER_ROWS), Some(4)])];
+        Ok(StabilityClassifier {
+            graph: Graph::load(path, bytes, &inputs, settings.backend, settings.threads)?,
+            batch: settings.classifier_batch.max(1),
+            threads: settings.threads.max(1),
+        })
+    }
+
+    /// Candidates per graph call.
+    pub fn batch(&self) -> usize {
+        self.batch
+    }
+
+    /// The stable logits of `points.len() / 2048` candidates (each 2048 consecutive rows, see the
+    /// type doc), computed in mini-batches of [`StabilityClassifier::batch`] candidates (tract:
+    /// up to `threads` mini-batches at once). The stable probability is `sigmoid(logit)`.
+    pub fn stable_logits(&self, points: &[[f32; 4]]) -> Result<Vec<f32>, ModelError> {
+        let path = &self.graph.path;
+        if !points.len().is_multiple_of(CLASSIFIER_ROWS) {
+            return Err(ModelError::InputSize {
+                path: path.clone(),
+                input: Self::INPUT,
+                found: points.len() * 4,
+                expected: CLASSIFIER_ROWS * 4,
+            });
+        }
+        let chunks: Vec<&[[f32; 4]]> = points.chunks(self.batch * CLASSIFIER_ROWS).collect();
+        let parallel = self.threads > 1 && chunks.len() > 1 && matches!(self.graph.engine, Engine::Tract(_));
+        let results: Vec<Result<Vec<f32>, ModelError>> = if parallel {
+            let next = std::sync::atomic::AtomicUsize::new(0);
+            let slots: Vec<std::sync::Mutex<Option<BatchResult>>> =
+                chunks.iter().map(|_| std::sync::Mutex::new(None)).collect();
+            std::thread::scope(|s| {
+                for _ in 0..self.threads.min(chunks.len()) {
+                    s.spawn(|| {
+                        loop {
+                            let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                            let Some(chunk) = chunks.get(i) else { break };
+                            let r = self.run_batch(chunk);
+                            if let Some(slot) = slots.get(i) {
+                                *slot.lock().unwrap_or_else(std::sync::PoisonError::into_inner) = Some(r);
+                            }
+                        }
+                    });
+                }
+            });
+            slots
+                .into_iter()
+                .map(|m| {
+                    m.into_inner()
+                        .unwrap_or_else(std::sync::PoisonError::into_inner)
+                        .expect("every chunk index below chunks.len() is taken by a worker")
+                })
+                .collect()
+        } else {
+            chunks.iter().map(|c| self.run_batch(c)).collect()
+        };
+        let mut logits = Vec::with_capacity(points.len() / CLASSIFIER_ROWS);
+        for r in results {
+            logits.extend(r?);
+        }
+        Ok(logits)
+    }
+
+    fn run_batch(&self, points: &[[f32; 4]]) -> Result<Vec<f32>, ModelError> {
+        let b = points.len() / CLASSIFIER_ROWS;
+        let flat: Vec<f32> = points.iter().flatten().copied().collect();
+        let (shape, data) = self.graph.run(&[Input {
+            name: Self::INPUT,
+            shape: vec![b, CLASSIFIER_ROWS, 4],
+            data: &flat,
+        }])?;
+        let expected = vec![b, 1];
+        if shape != expected || data.len() != b {
+            return Err(ModelError::OutputShape {
+                path: self.graph.path.clone(),
+                output: "stable_logit",
+                found: shape,
+                expected,
+            });
+        }
+        check_finite(&self.graph.path, "stable_logit", &data)?;
+        Ok(data)
+    }
+}
+
+/// The logits of one mini-batch.
+type BatchResult = Result<Vec<f32>, ModelError>;
+
+/// Both placement networks, loaded from one model folder after the manifest check.
+#[derive(Debug)]
+pub struct PlacementModels {
+    /// The folder they came from.
+    pub dir: PathBuf,
+    /// Its manifest.
+    pub manifest: Manifest,
+    /// The proposal network.
+    pub proposal: ProposalNet,
+    /// The stability classifier.
+    pub classifier: StabilityClassifier,
+}
+
+impl PlacementModels {
+    /// Loads `dir/manifest.json` and both graphs, checking each file's sha256 against the
+    /// manifest before parsing it.
+    pub fn load(dir: &Path, settings: &ModelSettings) -> Result<PlacementModels, ModelError> {
+        let manifest = Manifest::load(dir)?;
+        let (ppath, pbytes) = read_checked(dir, &manifest.files.proposal)?;
+        let (cpath, cbytes) = read_checked(dir, &manifest.files.classifier)?;
+        let proposal = ProposalNet::from_bytes(ppath, &pbytes, settings)?;
+        let classifier = StabilityClassifier::from_bytes(cpath, &cbytes, settings)?;
+        Ok(PlacementModels {
+            dir: dir.to_path_buf(),
+            manifest,
+            proposal,
+            classifier,
+        })
+    }
+}
+
+/// The logistic function, `1 / (1 + e^{−x})`.
+pub fn sigmoid(x: f32) -> f64 {
+    1.0 / (1.0 + (-f64::from(x)).exp())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `models/placement-fixture.json` (written by tools/train/export.py), from `$REGRASP_MODELS`
+    /// when set.
+    #[derive(serde::Deserialize)]
+    struct Fixture {
+        object_points: Vec<[f32; 3]>,
+        support_points: Vec<[f32; 3]>,
+        noise: Vec<[f32; 3]>,
+        poses: Vec<[f32; 6]>,
+        classifier_points: Vec<Vec<[f32; 4]>>,
+        stable_logit: Vec<f32>,
+    }
+
+    fn fixture() -> Fixture {
+        let path = model_dir(None).join("placement-fixture.json");
+        let text = std::fs::read_to_string(&path).unwrap_or_else(|e| {
+            panic!(
+                "{}: {e}; the models and their fixture are written by tools/train/export.py",
+                path.display()
+            )
+        });
+        serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+    }
+
+    fn prepared(points: &[[f32; 3]]) -> PreparedCloud {
+        // The fixture's clouds are already centred and in FPS order: use them as they are.
+        PreparedCloud {
+            centred: points.to_vec(),
+            offset: nalgebra::Vector3::zeros(),
+        }
+    }
+
+    /// Proposal and classifier outputs of `backend` on the fixture's inputs.
+    fn outputs(models: &PlacementModels, f: &Fixture) -> (Vec<[f32; 6]>, Vec<f32>) {
+        let poses = models
+            .proposal
+            .propose(&prepared(&f.object_points), &prepared(&f.support_points), &f.noise)
+            .unwrap();
+        let points: Vec<[f32; 4]> = f.classifier_points.iter().flatten().copied().collect();
+        (poses, models.classifier.stable_logits(&points).unwrap())
+    }
+
+    fn max_diff(a: impl IntoIterator<Item = f32>, b: impl IntoIterator<Item = f32>) -> f32 {
+        a.into_iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f32::max)
+    }
+
+    fn load(settings: &ModelSettings) -> PlacementModels {
+        PlacementModels::load(&model_dir(None), settings).unwrap_or_else(|e| panic!("{e}"))
+    }
+
+    #[test]
+    fn tract_reproduces_torch_on_the_fixture() {
+        let f = fixture();
+        // Batch 3 over 4 candidates exercises a short last mini-batch and the threaded path.
+        let settings = ModelSettings {
+            classifier_batch: 3,
+            threads: 2,
+            ..ModelSettings::default()
+        };
+        let models = load(&settings);
+        let (poses, logits) = outputs(&models, &f);
+        assert_eq!(poses.len(), f.poses.len());
+        let d = max_diff(poses.iter().flatten().copied(), f.poses.iter().flatten().copied());
+        assert!(d <= 1e-4, "proposal differs from torch by {d}");
+        assert_eq!(logits.len(), f.stable_logit.len());
+        let d = max_diff(logits.iter().copied(), f.stable_logit.iter().copied());
+        assert!(
+            d <= 1e-4,
+            "classifier differs from torch by {d}: {logits:?} vs {:?}",
+            f.stable_logit
+        );
+        // One noise row gives the same pose as in the batch of 8 (one plan serves any N).
+        let one = models
+            .proposal
+            .propose(
+                &prepared(&f.object_points),
+                &prepared(&f.support_points),
+                &f.noise[1..2],
+            )
+            .unwrap();
+        assert!(max_diff(one[0], poses[1]) <= 1e-5);
+    }
+
+    #[cfg(feature = "ort")]
+    #[test]
+    fn ort_matches_tract_on_the_fixture() {
+        if std::env::var_os(ORT_DYLIB_ENV).is_none_or(|v| v.is_empty()) {
+            eprintln!("skipped: {ORT_DYLIB_ENV} is not set (the onnxruntime wheel's libonnxruntime.so)");
+            return;
+        }
+        let f = fixture();
+        let tract = outputs(&load(&ModelSettings::default()), &f);
+        let ort = outputs(
+            &load(&ModelSettings {
+                backend: Backend::Ort,
+                ..ModelSettings::default()
+            }),
+            &f,
+        );
+        let d = max_diff(tract.0.iter().flatten().copied(), ort.0.iter().flatten().copied());
+        assert!(d <= 1e-4, "proposal: ort and tract differ by {d}");
+        let d = max_diff(tract.1.iter().copied(), ort.1.iter().copied());
+        assert!(d <= 1e-4, "classifier: ort and tract differ by {d}");
+        let d = max_diff(ort.1.iter().copied(), f.stable_logit.iter().copied());
+        assert!(d <= 1e-4, "classifier: ort and torch differ by {d}");
+    }
+
+    /// A model folder whose manifest lists `proposal` and `classifier` bytes (not valid ONNX).
+    fn folder(proposal: &[u8], classifier: &[u8]) -> tempfile::TempDir {
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::write(dir.path().join("p.onnx"), proposal).unwrap();
+        std::fs::write(dir.path().join("c.onnx"), classifier).unwrap();
+        let entry = |name: &str, b: &[u8]| serde_json::json!({"path": name, "sha256": sha256_hex(b), "bytes": b.len()});
+        let manifest = serde_json::json!({
+            "format": MANIFEST_FORMAT, "version": 1, "architecture": "test", "points_per_cloud": 1024,
+            "files": {"proposal": entry("p.onnx", proposal), "classifier": entry("c.onnx", classifier)},
+        });
+        std::fs::write(dir.path().join("manifest.json"), manifest.to_string()).unwrap();
+        dir
+    }
+
+    #[test]
+    fn missing_corrupt_and_unparsable_files_are_named_with_their_sha256() {
+        let settings = ModelSettings::default();
+        let dir = folder(b"not onnx", b"neither");
+        let expected = sha256_hex(b"not onnx");
+        // Bytes that match the manifest get past the check and fail in the back end.
+        let err = PlacementModels::load(dir.path(), &settings).unwrap_err();
+        assert!(
+            matches!(
+                err,
+                ModelError::Load {
+                    backend: Backend::Tract,
+                    ..
+                }
+            ),
+            "{err}"
+        );
+        assert!(err.to_string().contains("p.onnx"), "{err}");
+        // A changed byte.
+        std::fs::write(dir.path().join("p.onnx"), b"not onnX").unwrap();
+        let err = PlacementModels::load(dir.path(), &settings).unwrap_err().to_string();
+        assert!(
+            err.contains("p.onnx") && err.contains(&expected) && err.contains(&sha256_hex(b"not onnX")),
+            "{err}"
+        );
+        // A missing file.
+        std::fs::remove_file(dir.path().join("p.onnx")).unwrap();
+        let err = PlacementModels::load(dir.path(), &settings).unwrap_err();
+        assert!(matches!(err, ModelError::MissingFile { .. }), "{err}");
+        let err = err.to_string();
+        assert!(
+            err.contains("p.onnx") && err.contains("missing") && err.contains(&expected),
+            "{err}"
+        );
+        // A missing manifest.
+        let empty = tempfile::tempdir().unwrap();
+        let err = PlacementModels::load(empty.path(), &settings).unwrap_err().to_string();
+        assert!(err.contains("manifest.json"), "{err}");
+    }
+
+    #[test]
+    fn bad_manifest_fields_are_named() {
+        let dir = folder(b"a", b"b");
+        let path = dir.path().join("manifest.json");
+        let text = std::fs::read_to_string(&path).unwrap();
+        for (from, to, field) in [
+            ("\"version\":1", "\"version\":2", "version"),
+            (
+                "\"points_per_cloud\":1024",
+                "\"points_per_cloud\":512",
+                "points_per_cloud",
+            ),
+            ("\"path\":\"p.onnx\"", "\"path\":\"../p.onnx\"", "files.proposal.path"),
+            ("regrasp-placement-models", "other", "format"),
+        ] {
+            assert!(text.contains(from), "{text}");
+            std::fs::write(&path, text.replace(from, to)).unwrap();
+            let err = Manifest::load(dir.path()).unwrap_err();
+            assert!(
+                matches!(err, ModelError::BadManifest { field: f, .. } if f == field),
+                "{err}"
+            );
+        }
+        std::fs::write(&path, "{").unwrap();
+        assert!(matches!(
+            Manifest::load(dir.path()),
+            Err(ModelError::ManifestParse { .. })
+        ));
+    }
+
+    #[test]
+    fn model_folder_precedence_and_backend_names() {
+        assert_eq!(model_dir(Some(Path::new("/x"))), PathBuf::from("/x"));
+        assert!(DEFAULT_MODEL_DIR.ends_with("/models"));
+        assert_eq!("ort".parse::<Backend>(), Ok(Backend::Ort));
+        assert!("onnx".parse::<Backend>().unwrap_err().contains("onnx"));
+        assert!((sigmoid(0.0) - 0.5).abs() < 1e-12);
+        #[cfg(not(feature = "ort"))]
+        {
+            let dir = folder(b"a", b"b");
+            let settings = ModelSettings {
+                backend: Backend::Ort,
+                ..ModelSettings::default()
+            };
+            let err = PlacementModels::load(dir.path(), &settings).unwrap_err();
+            assert!(matches!(err, ModelError::OrtUnavailable { .. }), "{err}");
+        }
+    }
+}

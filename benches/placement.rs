@@ -1,0 +1,148 @@
+//! Placement inference: one learned query end to end (128 proposals, classification, CEM) with
+//! tract (and ONNX Runtime with `--features ort` and ORT_DYLIB_PATH set), plus its stages.
+//!
+//! Models come from `$REGRASP_MODELS`, else the crate's `models/`. Before timing, the bench prints
+//! where one query's time goes (median of a few queries): preprocessing, proposal network,
+//! classifier input assembly, classifier, CEM bookkeeping.
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use nalgebra::Point3;
+use rand::{Rng, SeedableRng};
+use regrasp::geometry::{Frame, PointCloud};
+use regrasp::placement::cem::CemSettings;
+use regrasp::placement::learned::{LearnedPlacer, QueryTimings};
+use regrasp::placement::models::{Backend, CLASSIFIER_ROWS, ModelSettings, model_dir};
+use regrasp::placement::preprocess::PreparedCloud;
+use regrasp::placement::{PlacementQuery, Placer};
+use std::hint::black_box;
+use std::time::Duration;
+
+/// A seeded query: a 12 cm rod-like object cloud (3000 points) over a 20 × 15 cm box top with
+/// walls (6000 points), both in the world frame.
+fn query() -> PlacementQuery {
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+    let object = (0..3000)
+        .map(|_| {
+            let (a, s): (f32, f32) = (
+                rng.random_range(0.0..std::f32::consts::TAU),
+                rng.random_range(-0.06..0.06),
+            );
+            Point3::new(0.3 + s, 0.1 + 0.01 * a.cos(), 0.2 + 0.01 * a.sin())
+        })
+        .collect();
+    let support = (0..6000)
+        .map(|i| {
+            let (x, y): (f32, f32) = (rng.random_range(-0.1..0.1), rng.random_range(-0.075..0.075));
+            if i % 3 == 0 {
+                Point3::new(x, -0.075, rng.random_range(0.0..0.06))
+            } else {
+                Point3::new(x, y, 0.06)
+            }
+        })
+        .collect();
+    PlacementQuery {
+        object: PointCloud::new(Frame::world(), object),
+        support: PointCloud::new(Frame::world(), support),
+    }
+}
+
+fn load(backend: Backend) -> Option<LearnedPlacer> {
+    let dir = model_dir(None);
+    let settings = ModelSettings {
+        backend,
+        ..ModelSettings::default()
+    };
+    match LearnedPlacer::load(&dir, &settings, CemSettings::default()) {
+        Ok(p) => Some(p),
+        Err(e) => {
+            eprintln!("placement bench ({backend}): skipped, {e}");
+            None
+        }
+    }
+}
+
+/// Median stage times of `runs` queries.
+fn breakdown(placer: &LearnedPlacer, query: &PlacementQuery, runs: usize) -> QueryTimings {
+    let mut all: Vec<QueryTimings> = (0..runs)
+        .map(|i| {
+            let mut rng = regrasp::seed::rng(1, "bench", i as u64);
+            placer.place_timed(query, 128, &mut rng).expect("bench query runs").1
+        })
+        .collect();
+    let median = |f: fn(&QueryTimings) -> Duration, all: &mut Vec<QueryTimings>| {
+        all.sort_by_key(f);
+        f(&all[all.len() / 2])
+    };
+    QueryTimings {
+        preprocess: median(|t| t.preprocess, &mut all),
+        proposal: median(|t| t.proposal, &mut all),
+        classifier_inputs: median(|t| t.classifier_inputs, &mut all),
+        classifier: median(|t| t.classifier, &mut all),
+        bookkeeping: median(|t| t.bookkeeping, &mut all),
+        evaluations: all[0].evaluations,
+    }
+}
+
+fn bench_backend(c: &mut Criterion, backend: Backend) {
+    let Some(placer) = load(backend) else { return };
+    let q = query();
+    let t = breakdown(&placer, &q, 5);
+    let ms = |d: Duration| d.as_secs_f64() * 1e3;
+    eprintln!(
+        "placement/{backend}: median stages of one query (128 proposals, {} classifier evaluations, batch {}): \
+         preprocess {:.1} ms, proposal {:.1} ms, classifier inputs {:.1} ms, classifier {:.1} ms, CEM bookkeeping {:.1} ms",
+        t.evaluations,
+        placer.models().classifier.batch(),
+        ms(t.preprocess),
+        ms(t.proposal),
+        ms(t.classifier_inputs),
+        ms(t.classifier),
+        ms(t.bookkeeping)
+    );
+    let mut group = c.benchmark_group(format!("placement/{backend}"));
+    group.sample_size(10).measurement_time(Duration::from_secs(20));
+    group.bench_function("query/128", |b| {
+        let mut i = 0u64;
+        b.iter(|| {
+            i += 1;
+            placer
+                .place(black_box(&q), 128, &mut regrasp::seed::rng(2, "bench", i))
+                .expect("bench query runs")
+        })
+    });
+    let object = PreparedCloud::new(&q.object.points).expect("object cloud");
+    let support = PreparedCloud::new(&q.support.points).expect("support cloud");
+    let noise = vec![[0.1f32, -0.2, 0.3]; 128];
+    group.bench_function("proposal/128", |b| {
+        b.iter(|| {
+            placer
+                .models()
+                .proposal
+                .propose(&object, &support, black_box(&noise))
+                .expect("runs")
+        })
+    });
+    let candidates = vec![[0.01f32, 0.0, 0.02, 1.0]; 64 * CLASSIFIER_ROWS];
+    group.bench_function("classifier/64", |b| {
+        b.iter(|| {
+            placer
+                .models()
+                .classifier
+                .stable_logits(black_box(&candidates))
+                .expect("runs")
+        })
+    });
+    group.finish();
+}
+
+fn placement(c: &mut Criterion) {
+    bench_backend(c, Backend::Tract);
+    if cfg!(feature = "ort") && std::env::var_os("ORT_DYLIB_PATH").is_some() {
+        bench_backend(c, Backend::Ort);
+    } else {
+        eprintln!("placement/ort: skipped (needs --features ort and ORT_DYLIB_PATH)");
+    }
+}
+
+criterion_group!(benches, placement);
+criterion_main!(benches);
