@@ -18,8 +18,12 @@
 //! - **Heuristic**: the support's centre is the centre of its cloud's xy bounding box and its
 //!   radius r half the smaller side of that box; the object's centroid lands uniformly (by area) in
 //!   the disc of radius 0.9 r; the object's longest axis (first principal axis of its cloud) is
-//!   horizontal, with a uniform roll about it and a uniform yaw; it is lifted so that its lowest
-//!   point is 0.01 m above the support cloud's highest point.
+//!   horizontal, with a uniform roll about it and a uniform yaw; "z = height + 0.01" is read as
+//!   the support's height *under the object*: the object is lowered until its lowest clearance
+//!   above the support cloud's height map (5 mm cells, the highest point of each cell and its 8
+//!   neighbours; the cloud's lowest point where there is no support) is 0.01 m. (Lifting it 1 cm
+//!   above the support's *highest* point puts cutlery 1 cm over a bowl's or mug's rim, from where
+//!   nearly every candidate falls in and moves; the SVM then accepts almost none.)
 
 use super::preprocess::PreparedCloud;
 use super::{PlacementError, PlacementQuery, Placer, ScoredPlacement};
@@ -34,8 +38,76 @@ pub const RANDOM_HALF_WIDTH: f64 = 0.05;
 pub const RANDOM_HEIGHT: f64 = 0.02;
 /// The heuristic's disc radius as a fraction of the support radius.
 pub const HEURISTIC_RADIUS_FRACTION: f64 = 0.9;
-/// The heuristic's clearance of the object's lowest point above the support's top, m.
+/// The heuristic's clearance of the object above the support surface under it, m.
 pub const HEURISTIC_CLEARANCE: f64 = 0.01;
+/// Cell size of the support height map the heuristic lowers candidates onto, m.
+pub const HEIGHT_MAP_CELL: f64 = 0.005;
+
+/// The support cloud's height map: the highest point of each `HEIGHT_MAP_CELL` cell. Empty cells
+/// within `HOLE_FILL_CELLS` of occupied ones (occlusion holes of a partial cloud) take the highest
+/// occupied neighbour, so a candidate is not lowered into a hole; elsewhere the floor is the
+/// cloud's lowest point.
+struct HeightMap {
+    cells: std::collections::HashMap<(i64, i64), f64>,
+    floor: f64,
+}
+
+/// How many cells an occlusion hole is bridged across, from each side.
+const HOLE_FILL_CELLS: usize = 2;
+
+impl HeightMap {
+    fn new(points: &[Point3<f64>]) -> HeightMap {
+        let mut cells = std::collections::HashMap::new();
+        let mut floor = f64::INFINITY;
+        for p in points {
+            let h = cells.entry(Self::cell(p.x, p.y)).or_insert(f64::NEG_INFINITY);
+            *h = p.z.max(*h);
+            floor = floor.min(p.z);
+        }
+        for _ in 0..HOLE_FILL_CELLS {
+            let mut grown = cells.clone();
+            for (&(i, j), &z) in &cells {
+                for (di, dj) in [(-1, 0), (1, 0), (0, -1), (0, 1)] {
+                    grown.entry((i + di, j + dj)).or_insert(z);
+                }
+            }
+            // A cell reached from several sides keeps the highest; occupied cells keep their own.
+            for (&(i, j), z) in grown.iter_mut() {
+                if cells.contains_key(&(i, j)) {
+                    continue;
+                }
+                for (di, dj) in [(-1, 0), (1, 0), (0, -1), (0, 1)] {
+                    if let Some(n) = cells.get(&(i + di, j + dj)) {
+                        *z = z.max(*n);
+                    }
+                }
+            }
+            cells = grown;
+        }
+        HeightMap { cells, floor }
+    }
+
+    fn cell(x: f64, y: f64) -> (i64, i64) {
+        (
+            (x / HEIGHT_MAP_CELL).floor() as i64,
+            (y / HEIGHT_MAP_CELL).floor() as i64,
+        )
+    }
+
+    /// The support's height under (x, y): the highest point of its cell and the 8 around it.
+    fn height(&self, x: f64, y: f64) -> f64 {
+        let (i, j) = Self::cell(x, y);
+        let mut h = self.floor;
+        for di in -1..=1 {
+            for dj in -1..=1 {
+                if let Some(z) = self.cells.get(&(i + di, j + dj)) {
+                    h = h.max(*z);
+                }
+            }
+        }
+        h
+    }
+}
 
 fn finite_points(points: &[Point3<f32>]) -> Vec<Point3<f64>> {
     points
@@ -125,6 +197,7 @@ pub fn heuristic_candidates(query: &PlacementQuery, n: usize, rng: &mut Rng) -> 
         .fold((*first, *first), |(lo, hi), p| (lo.inf(p), hi.sup(p)));
     let centre = (lo.coords + hi.coords) / 2.0;
     let radius = 0.5 * (hi.x - lo.x).min(hi.y - lo.y);
+    let heights = HeightMap::new(&support);
     // Object coordinates about its centroid, in its principal frame (longest axis = x).
     let level = UnitQuaternion::from_rotation_matrix(&axes.inverse());
     (0..n)
@@ -133,17 +206,18 @@ pub fn heuristic_candidates(query: &PlacementQuery, n: usize, rng: &mut Rng) -> 
                 UnitQuaternion::from_axis_angle(&Vector3::x_axis(), rng.random_range(0.0..std::f64::consts::TAU));
             let yaw = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), rng.random_range(0.0..std::f64::consts::TAU));
             let rotation = yaw * roll * level;
-            let lowest = object
-                .iter()
-                .map(|p| (rotation * (p - centroid)).z)
-                .fold(f64::INFINITY, f64::min);
             let rho = HEURISTIC_RADIUS_FRACTION * radius * rng.random::<f64>().sqrt();
             let phi = rng.random_range(0.0..std::f64::consts::TAU);
-            let target = Vector3::new(
-                centre.x + rho * phi.cos(),
-                centre.y + rho * phi.sin(),
-                hi.z + HEURISTIC_CLEARANCE - lowest,
-            );
+            let (x, y) = (centre.x + rho * phi.cos(), centre.y + rho * phi.sin());
+            // Lowest clearance of the object (centroid at height 0) above the surface under it.
+            let clearance = object
+                .iter()
+                .map(|p| {
+                    let q = rotation * (p - centroid);
+                    q.z - heights.height(x + q.x, y + q.y)
+                })
+                .fold(f64::INFINITY, f64::min);
+            let target = Vector3::new(x, y, HEURISTIC_CLEARANCE - clearance);
             Translation3::from(target) * rotation * Translation3::from(-centroid.coords)
         })
         .collect()
@@ -193,7 +267,7 @@ mod tests {
     use crate::seed;
 
     /// A rod along world y (0.2 × 0.02 × 0.02 m, bottom at z = 0.3, centred at (1, 2)) and a
-    /// 0.3 × 0.2 m slab with its top at z = 0.05, centred at (0.5, -0.5).
+    /// 0.3 × 0.2 m slab (≈ 5 mm point spacing) with its top at z = 0.05, centred at (0.5, -0.5).
     fn query() -> PlacementQuery {
         let mut rod = Vec::new();
         let mut slab = Vec::new();
@@ -205,11 +279,13 @@ mod tests {
                         2.0 - 0.1 + 0.2 * i as f32 / 39.0,
                         0.3 + 0.005 * k as f32,
                     ));
-                    slab.push(Point3::new(
-                        0.35 + 0.3 * i as f32 / 39.0,
-                        -0.6 + 0.2 * j as f32 / 4.0,
-                        0.05 * k as f32 / 4.0,
-                    ));
+                    for m in 0..8 {
+                        slab.push(Point3::new(
+                            0.35 + 0.3 * i as f32 / 39.0,
+                            -0.6 + 0.2 * (8 * j + m) as f32 / 39.0,
+                            0.05 * k as f32 / 4.0,
+                        ));
+                    }
                 }
             }
         }
@@ -265,6 +341,46 @@ mod tests {
         let spread =
             yaws.iter().cloned().fold(f64::NEG_INFINITY, f64::max) - yaws.iter().cloned().fold(f64::INFINITY, f64::min);
         assert!(spread > 4.0, "yaw spread {spread}");
+    }
+
+    /// A basin (floor disc of radius 0.08 m at z = 0, wall up to 0.05 m) and a 4 cm rod: a rod
+    /// placed well inside rests 1 cm above the floor, not 1 cm above the rim.
+    #[test]
+    fn heuristic_candidates_are_lowered_onto_the_surface_under_the_object() {
+        let mut basin = Vec::new();
+        for i in 0..64 {
+            let a = i as f32 / 64.0 * std::f32::consts::TAU;
+            for k in 0..11 {
+                basin.push(Point3::new(0.08 * a.cos(), 0.08 * a.sin(), 0.005 * k as f32));
+            }
+            for r in 0..16 {
+                let rr = 0.005 * r as f32;
+                basin.push(Point3::new(rr * a.cos(), rr * a.sin(), 0.0));
+            }
+        }
+        let rod: Vec<Point3<f32>> = (0..41)
+            .flat_map(|i| {
+                (0..3).map(move |j| Point3::new(0.3 + 0.001 * i as f32, 0.2 + 0.005 * j as f32, 0.4 + 0.005 * j as f32))
+            })
+            .collect();
+        let q = PlacementQuery {
+            object: PointCloud::new(Frame::world(), rod),
+            support: PointCloud::new(Frame::world(), basin),
+        };
+        let poses = heuristic_candidates(&q, 200, &mut seed::rng(4, "test", 0));
+        let mut inside = 0;
+        for pose in &poses {
+            let pts = placed(&q, pose);
+            if pts.iter().all(|p| (p.x * p.x + p.y * p.y).sqrt() < 0.065) {
+                inside += 1;
+                let low = pts.iter().map(|p| p.z).fold(f64::INFINITY, f64::min);
+                assert!(
+                    (low - 0.01).abs() < 1e-6,
+                    "lowest point at {low}, expected 1 cm above the floor"
+                );
+            }
+        }
+        assert!(inside > 50, "only {inside} of 200 candidates well inside the basin");
     }
 
     #[test]
