@@ -3,15 +3,20 @@
 //!
 //! Models come from `$REGRASP_MODELS`, else the crate's `models/`. Before timing, the bench prints
 //! where one query's time goes (median of a few queries): preprocessing, proposal network,
-//! classifier input assembly, classifier, CEM bookkeeping.
+//! classifier input assembly, classifier (and of it the kNN grouping, thread time), CEM
+//! bookkeeping. The kNN grouping of one candidate and the classifier graph alone (neighbours
+//! given) are benched separately.
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::Point3;
 use rand::{Rng, SeedableRng};
 use regrasp::geometry::{Frame, PointCloud};
 use regrasp::placement::cem::CemSettings;
+use regrasp::placement::grouping::{self, Candidate};
 use regrasp::placement::learned::{LearnedPlacer, QueryTimings};
-use regrasp::placement::models::{Backend, CLASSIFIER_ROWS, ModelSettings, model_dir};
+use regrasp::placement::models::{
+    Backend, CLASSIFIER_ROWS, CandidateNeighbours, ModelSettings, candidate_neighbours, model_dir,
+};
 use regrasp::placement::preprocess::PreparedCloud;
 use regrasp::placement::{PlacementQuery, Placer};
 use std::hint::black_box;
@@ -78,6 +83,7 @@ fn breakdown(placer: &LearnedPlacer, query: &PlacementQuery, runs: usize) -> Que
         proposal: median(|t| t.proposal, &mut all),
         classifier_inputs: median(|t| t.classifier_inputs, &mut all),
         classifier: median(|t| t.classifier, &mut all),
+        grouping: median(|t| t.grouping, &mut all),
         bookkeeping: median(|t| t.bookkeeping, &mut all),
         evaluations: all[0].evaluations,
     }
@@ -90,13 +96,15 @@ fn bench_backend(c: &mut Criterion, backend: Backend) {
     let ms = |d: Duration| d.as_secs_f64() * 1e3;
     eprintln!(
         "placement/{backend}: median stages of one query (128 proposals, {} classifier evaluations, batch {}): \
-         preprocess {:.1} ms, proposal {:.1} ms, classifier inputs {:.1} ms, classifier {:.1} ms, CEM bookkeeping {:.1} ms",
+         preprocess {:.1} ms, proposal {:.1} ms, classifier inputs {:.1} ms, classifier {:.1} ms \
+         (of it kNN grouping {:.1} ms thread time), CEM bookkeeping {:.1} ms",
         t.evaluations,
         placer.models().classifier.batch(),
         ms(t.preprocess),
         ms(t.proposal),
         ms(t.classifier_inputs),
         ms(t.classifier),
+        ms(t.grouping),
         ms(t.bookkeeping)
     );
     let mut group = c.benchmark_group(format!("placement/{backend}"));
@@ -122,7 +130,7 @@ fn bench_backend(c: &mut Criterion, backend: Backend) {
                 .expect("runs")
         })
     });
-    let candidates = vec![[0.01f32, 0.0, 0.02, 1.0]; 64 * CLASSIFIER_ROWS];
+    let candidates = candidates(&object, &support, 64);
     group.bench_function("classifier/64", |b| {
         b.iter(|| {
             placer
@@ -132,10 +140,65 @@ fn bench_backend(c: &mut Criterion, backend: Backend) {
                 .expect("runs")
         })
     });
+    let (cands, _) = candidates.as_chunks::<CLASSIFIER_ROWS>();
+    let mut nb = vec![CandidateNeighbours::zeroed(); cands.len()];
+    candidate_neighbours(cands, &mut nb, 1);
+    group.bench_function("classifier-graph/64", |b| {
+        b.iter(|| {
+            placer
+                .models()
+                .classifier
+                .stable_logits_with(black_box(&candidates), &nb)
+                .expect("runs")
+        })
+    });
     group.finish();
 }
 
+/// `n` classifier candidates: the prepared object turned about z (0.7 rad apart) and lifted over
+/// the prepared support.
+fn candidates(object: &PreparedCloud, support: &PreparedCloud, n: usize) -> Vec<[f32; 4]> {
+    let mut rows = Vec::with_capacity(n * CLASSIFIER_ROWS);
+    for i in 0..n {
+        let (s, c) = (0.7 * i as f32).sin_cos();
+        let dz = 0.05 + 0.002 * i as f32;
+        rows.extend(
+            object
+                .centred
+                .iter()
+                .map(|p| [c * p[0] - s * p[1], s * p[0] + c * p[1], p[2] + dz, 1.0]),
+        );
+        rows.extend(support.centred.iter().map(|p| [p[0], p[1], p[2], 0.0]));
+    }
+    rows
+}
+
+/// The kNN grouping of classifier candidates (128 × 2048 and 32 × 128 distances each): 8
+/// different candidates in turn with one scratch (as a mini-batch worker does), and one candidate
+/// with fresh scratch space (no hint).
+fn bench_grouping(c: &mut Criterion) {
+    let q = query();
+    let object = PreparedCloud::new(&q.object.points).expect("object cloud");
+    let support = PreparedCloud::new(&q.support.points).expect("support cloud");
+    let rows = candidates(&object, &support, 8);
+    let (cands, _) = rows.as_chunks::<CLASSIFIER_ROWS>();
+    let mut scratch = grouping::Scratch::new();
+    let mut nb = CandidateNeighbours::zeroed();
+    c.bench_function("placement/grouping/8-candidates", |b| {
+        b.iter(|| {
+            for candidate in cands {
+                grouping::classifier_neighbours_with(&mut scratch, black_box(candidate), &mut nb.sa1, &mut nb.sa2);
+            }
+        })
+    });
+    let candidate: &Candidate = &cands[0];
+    c.bench_function("placement/grouping/candidate-cold", |b| {
+        b.iter(|| grouping::classifier_neighbours(black_box(candidate), &mut nb.sa1, &mut nb.sa2))
+    });
+}
+
 fn placement(c: &mut Criterion) {
+    bench_grouping(c);
     bench_backend(c, Backend::Tract);
     if cfg!(feature = "ort") && std::env::var_os("ORT_DYLIB_PATH").is_some() {
         bench_backend(c, Backend::Ort);

@@ -1,7 +1,7 @@
 //! `regrasp place` end to end on clouds rendered by `regrasp render` from the shipped scenes: the
 //! output is a list of rigid 4×4 matrices with their scores beside, reproducible from the seed;
-//! bad input (unreadable or empty PLY, unknown method, missing or corrupt models) exits with 2 and
-//! names the file or value.
+//! bad input (unreadable or empty PLY, unknown method, missing, corrupt or regrasp-small-v1 models)
+//! exits with 2 and names the file or value.
 //!
 //! **Owns:** these command-level checks. **Must not touch:** files outside temp dirs and
 //! `CARGO_TARGET_TMPDIR` (it only reads the shipped scenes and models).
@@ -206,6 +206,25 @@ fn a_corrupt_model_file_is_named_with_its_expected_sha256() {
     assert_eq!(code, Some(2), "{err}");
     assert!(
         err.contains(&manifest.files.classifier.path) && err.contains(&manifest.files.classifier.sha256),
+        "{err}"
+    );
+}
+
+#[test]
+fn a_regrasp_small_v1_model_folder_is_refused_by_name() {
+    let models = regrasp::placement::models::model_dir(None);
+    let text = std::fs::read_to_string(models.join("manifest.json")).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let v1 = text.replace("\"regrasp-small-v2\"", "\"regrasp-small-v1\"");
+    assert_ne!(v1, text, "the shipped manifest is not regrasp-small-v2");
+    std::fs::write(dir.path().join("manifest.json"), v1).unwrap();
+    let (code, err, _, _) = place(
+        dir.path(),
+        &["--method", "learned", "--models", dir.path().to_str().unwrap()],
+    );
+    assert_eq!(code, Some(2), "{err}");
+    assert!(
+        err.contains("manifest.json") && err.contains("architecture") && err.contains("regrasp-small-v2"),
         "{err}"
     );
 }

@@ -27,8 +27,12 @@ pub struct QueryTimings {
     pub proposal: Duration,
     /// Building the classifier's `[B, 2048, 4]` inputs (posing the object cloud).
     pub classifier_inputs: Duration,
-    /// The classifier calls.
+    /// The classifier calls (wall time), the kNN grouping of their inputs included.
     pub classifier: Duration,
+    /// Of which: computing the classifier's kNN inputs ([`super::grouping`]), summed over the
+    /// threads that computed them (thread time: with several threads it exceeds its share of
+    /// [`QueryTimings::classifier`]).
+    pub grouping: Duration,
     /// Everything else: noise, CEM sampling and updates, frame changes.
     pub bookkeeping: Duration,
     /// Classifier evaluations (candidates scored).
@@ -104,14 +108,16 @@ impl LearnedPlacer {
         let support_rows: Vec<[f32; 4]> = support.centred.iter().map(|p| [p[0], p[1], p[2], 0.0]).collect();
         let mut inputs_time = Duration::ZERO;
         let mut classifier_time = Duration::ZERO;
+        let mut grouping_time = Duration::ZERO;
         let mut evaluations = 0;
         let refined = refine(&proposals, &self.cem, rng, |candidates: &[Pose]| {
             let t = Instant::now();
             let points = classifier_input(&object, &support_rows, candidates);
             inputs_time += t.elapsed();
             let t = Instant::now();
-            let logits = self.models.classifier.stable_logits(&points)?;
+            let (logits, grouping) = self.models.classifier.stable_logits_timed(&points)?;
             classifier_time += t.elapsed();
+            grouping_time += grouping;
             evaluations += candidates.len();
             Ok::<_, PlacementError>(logits.into_iter().map(sigmoid).collect())
         })?;
@@ -124,6 +130,7 @@ impl LearnedPlacer {
             .collect();
         timings.classifier_inputs = inputs_time;
         timings.classifier = classifier_time;
+        timings.grouping = grouping_time;
         timings.evaluations = evaluations;
         timings.bookkeeping = start
             .elapsed()

@@ -16,6 +16,7 @@
 
 pub mod baselines;
 pub mod cem;
+pub mod grouping;
 pub mod jiang;
 pub mod learned;
 pub mod models;

@@ -14,10 +14,12 @@
 //! crate's `models/`). Each graph is planned once with symbolic batch dimensions, so one plan
 //! serves any number of noise rows or candidates.
 
+use super::grouping::{self, K, Neighbours, SA1_CENTROIDS, SA2_CENTROIDS};
 use super::preprocess::{POINTS_PER_CLOUD, PreparedCloud};
 use sha2::{Digest as _, Sha256};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
+use std::time::{Duration, Instant};
 
 /// The crate's shipped model folder (`<crate>/models`).
 pub const DEFAULT_MODEL_DIR: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/models");
@@ -33,6 +35,10 @@ pub const MANIFEST_FORMAT: &str = "regrasp-placement-models";
 
 /// The manifest `version` this code reads.
 pub const MANIFEST_VERSION: u64 = 1;
+
+/// The manifest `architecture` this code runs: the classifier takes the kNN indices as inputs
+/// (`docs/placement.md`, "Classifier v2").
+pub const ARCHITECTURE: &str = "regrasp-small-v2";
 
 /// Rows of one classifier candidate: the posed object's points then the support's.
 pub const CLASSIFIER_ROWS: usize = 2 * POINTS_PER_CLOUD;
@@ -123,6 +129,18 @@ pub enum ModelError {
         found: Vec<String>,
         /// The contract's input names.
         expected: Vec<&'static str>,
+    },
+    /// A classifier of the first architecture (`regrasp-small-v1`, one input `points`, kNN inside
+    /// the graph) was given where a `regrasp-small-v2` classifier is needed.
+    #[error(
+        "model {path} is a regrasp-small-v1 classifier (inputs {found:?}); this build runs regrasp-small-v2 \
+         classifiers (inputs points, neighbours1, neighbours2): re-export the models with tools/train/export.py"
+    )]
+    V1Classifier {
+        /// The model file.
+        path: PathBuf,
+        /// The model's input names, in order.
+        found: Vec<String>,
     },
     /// Running a model failed.
     #[error("running model {path} with {backend} failed")]
@@ -236,7 +254,7 @@ pub struct Manifest {
     pub format: String,
     /// Always [`MANIFEST_VERSION`].
     pub version: u64,
-    /// Architecture tag (`regrasp-small-v1`).
+    /// Architecture tag; must be [`ARCHITECTURE`].
     pub architecture: String,
     /// Points per prepared cloud; must be [`POINTS_PER_CLOUD`].
     pub points_per_cloud: usize,
@@ -277,6 +295,13 @@ impl Manifest {
         }
         if self.version != MANIFEST_VERSION {
             return bad("version", self.version.to_string(), "1");
+        }
+        if self.architecture != ARCHITECTURE {
+            return bad(
+                "architecture",
+                format!("{:?}", self.architecture),
+                "\"regrasp-small-v2\" (a regrasp-small-v1 folder needs re-exporting with tools/train/export.py)",
+            );
         }
         if self.points_per_cloud != POINTS_PER_CLOUD {
             return bad("points_per_cloud", self.points_per_cloud.to_string(), "1024");
@@ -392,13 +417,30 @@ impl std::fmt::Debug for Engine {
     }
 }
 
+/// Row-major data of one input.
+#[derive(Clone, Copy)]
+enum Data<'a> {
+    F32(&'a [f32]),
+    I64(&'a [i64]),
+}
+
+/// Element type of a contract input.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Dtype {
+    F32,
+    I64,
+}
+
 /// One input of a run: name, shape, row-major data.
 struct Input<'a> {
     #[cfg_attr(not(feature = "ort"), allow(dead_code))]
     name: &'static str,
     shape: Vec<usize>,
-    data: &'a [f32],
+    data: Data<'a>,
 }
+
+/// One contract input: name, element type, shape (`None`: the dynamic batch dimension).
+type InputSpec<'a> = (&'static str, Dtype, &'a [Option<usize>]);
 
 /// A loaded graph with its contract input names.
 #[derive(Debug)]
@@ -418,7 +460,7 @@ impl Graph {
     fn load(
         path: PathBuf,
         bytes: &[u8],
-        inputs: &[(&'static str, &[Option<usize>])],
+        inputs: &[InputSpec<'_>],
         backend: Backend,
         threads: usize,
     ) -> Result<Graph, ModelError> {
@@ -441,7 +483,11 @@ impl Graph {
                 use tract_onnx::prelude::*;
                 let mut values: TVec<TValue> = TVec::new();
                 for input in inputs {
-                    let t = Tensor::from_shape(&input.shape, input.data).map_err(|e| run_err(boxed(e)))?;
+                    let t = match input.data {
+                        Data::F32(d) => Tensor::from_shape(&input.shape, d),
+                        Data::I64(d) => Tensor::from_shape(&input.shape, d),
+                    }
+                    .map_err(|e| run_err(boxed(e)))?;
                     values.push(t.into_tvalue());
                 }
                 let out = plan.run(values).map_err(|e| run_err(boxed(e)))?;
@@ -463,7 +509,7 @@ impl Graph {
 fn load_tract(
     path: &Path,
     bytes: &[u8],
-    inputs: &[(&'static str, &[Option<usize>])],
+    inputs: &[InputSpec<'_>],
 ) -> Result<Arc<tract_onnx::prelude::TypedSimplePlan>, ModelError> {
     use tract_onnx::prelude::*;
     let load_err = |e: TractError| ModelError::Load {
@@ -480,22 +526,19 @@ fn load_tract(
         .iter()
         .map(|o| model.node(o.node).name.clone())
         .collect();
-    let expected: Vec<&'static str> = inputs.iter().map(|(n, _)| *n).collect();
-    if found.len() != expected.len() || found.iter().zip(&expected).any(|(f, e)| f != e) {
-        return Err(ModelError::BadInputs {
-            path: path.to_path_buf(),
-            found,
-            expected,
-        });
-    }
+    check_input_names(path, found, inputs)?;
     let batch = model.sym("batch");
-    for (i, (_, shape)) in inputs.iter().enumerate() {
+    for (i, (_, dtype, shape)) in inputs.iter().enumerate() {
         let dims: TVec<TDim> = shape
             .iter()
             .map(|d| d.map_or_else(|| TDim::from(batch.clone()), TDim::from))
             .collect();
+        let dt = match dtype {
+            Dtype::F32 => f32::datum_type(),
+            Dtype::I64 => i64::datum_type(),
+        };
         model
-            .set_input_fact(i, InferenceFact::dt_shape(f32::datum_type(), dims))
+            .set_input_fact(i, InferenceFact::dt_shape(dt, dims))
             .map_err(load_err)?;
     }
     let plan = model
@@ -505,13 +548,28 @@ fn load_tract(
     Ok(plan)
 }
 
+/// Fails unless the graph's input names are the contract's, in order; a one-input `points` graph
+/// where the v2 classifier is expected is named as a v1 classifier.
+fn check_input_names(path: &Path, found: Vec<String>, inputs: &[InputSpec<'_>]) -> Result<(), ModelError> {
+    let expected: Vec<&'static str> = inputs.iter().map(|(n, _, _)| *n).collect();
+    if found.len() == expected.len() && found.iter().zip(&expected).all(|(f, e)| f == e) {
+        return Ok(());
+    }
+    if expected == StabilityClassifier::INPUTS && found.len() == 1 && found[0] == StabilityClassifier::INPUTS[0] {
+        return Err(ModelError::V1Classifier {
+            path: path.to_path_buf(),
+            found,
+        });
+    }
+    Err(ModelError::BadInputs {
+        path: path.to_path_buf(),
+        found,
+        expected,
+    })
+}
+
 #[cfg(not(feature = "ort"))]
-fn load_ort(
-    _path: &Path,
-    _bytes: &[u8],
-    _inputs: &[(&'static str, &[Option<usize>])],
-    _threads: usize,
-) -> Result<Engine, ModelError> {
+fn load_ort(_path: &Path, _bytes: &[u8], _inputs: &[InputSpec<'_>], _threads: usize) -> Result<Engine, ModelError> {
     Err(ModelError::OrtUnavailable {
         reason: "this build has no ONNX Runtime support (build with `--features ort`)".into(),
     })
@@ -545,12 +603,7 @@ fn ort_environment() -> Result<ort::environment::Environment, ModelError> {
 }
 
 #[cfg(feature = "ort")]
-fn load_ort(
-    path: &Path,
-    bytes: &[u8],
-    inputs: &[(&'static str, &[Option<usize>])],
-    threads: usize,
-) -> Result<Engine, ModelError> {
+fn load_ort(path: &Path, bytes: &[u8], inputs: &[InputSpec<'_>], threads: usize) -> Result<Engine, ModelError> {
     let env = ort_environment()?;
     let load_err = |e: ort::Error| ModelError::Load {
         path: path.to_path_buf(),
@@ -564,14 +617,7 @@ fn load_ort(
         .commit_from_memory(bytes)
         .map_err(load_err)?;
     let found: Vec<String> = session.inputs().iter().map(|i| i.name().to_string()).collect();
-    let expected: Vec<&'static str> = inputs.iter().map(|(n, _)| *n).collect();
-    if found.len() != expected.len() || found.iter().zip(&expected).any(|(f, e)| f != e) {
-        return Err(ModelError::BadInputs {
-            path: path.to_path_buf(),
-            found,
-            expected,
-        });
-    }
+    check_input_names(path, found, inputs)?;
     Ok(Engine::Ort(std::sync::Mutex::new(session)))
 }
 
@@ -583,8 +629,15 @@ fn run_ort(
     let mut values: Vec<(std::borrow::Cow<'static, str>, ort::session::SessionInputValue<'_>)> = Vec::new();
     for input in inputs {
         let shape: Vec<i64> = input.shape.iter().map(|&d| d as i64).collect();
-        let t = ort::value::Tensor::from_array((shape, input.data.to_vec())).map_err(|e| boxed(e.to_string()))?;
-        values.push((input.name.into(), t.into()));
+        let value: ort::session::SessionInputValue<'_> = match input.data {
+            Data::F32(d) => ort::value::Tensor::from_array((shape, d.to_vec()))
+                .map_err(|e| boxed(e.to_string()))?
+                .into(),
+            Data::I64(d) => ort::value::Tensor::from_array((shape, d.to_vec()))
+                .map_err(|e| boxed(e.to_string()))?
+                .into(),
+        };
+        values.push((input.name.into(), value));
     }
     let mut session = session.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
     let outputs = session.run(values).map_err(|e| boxed(e.to_string()))?;
@@ -626,10 +679,10 @@ impl ProposalNet {
     /// errors.
     pub fn from_bytes(path: PathBuf, bytes: &[u8], settings: &ModelSettings) -> Result<ProposalNet, ModelError> {
         let n = Some(POINTS_PER_CLOUD);
-        let inputs: [(&'static str, &[Option<usize>]); 3] = [
-            (Self::INPUTS[0], &[Some(1), n, Some(3)]),
-            (Self::INPUTS[1], &[Some(1), n, Some(3)]),
-            (Self::INPUTS[2], &[None, Some(3)]),
+        let inputs: [InputSpec<'_>; 3] = [
+            (Self::INPUTS[0], Dtype::F32, &[Some(1), n, Some(3)]),
+            (Self::INPUTS[1], Dtype::F32, &[Some(1), n, Some(3)]),
+            (Self::INPUTS[2], Dtype::F32, &[None, Some(3)]),
         ];
         Ok(ProposalNet {
             graph: Graph::load(path, bytes, &inputs, settings.backend, settings.threads)?,
@@ -666,17 +719,17 @@ impl ProposalNet {
             Input {
                 name: Self::INPUTS[0],
                 shape: vec![1, POINTS_PER_CLOUD, 3],
-                data: &obj,
+                data: Data::F32(&obj),
             },
             Input {
                 name: Self::INPUTS[1],
                 shape: vec![1, POINTS_PER_CLOUD, 3],
-                data: &sup,
+                data: Data::F32(&sup),
             },
             Input {
                 name: Self::INPUTS[2],
                 shape: vec![noise.len(), 3],
-                data: &z,
+                data: Data::F32(&z),
             },
         ])?;
         let expected = vec![noise.len(), 6];
@@ -696,8 +749,10 @@ impl ProposalNet {
     }
 }
 
-/// The stability classifier: candidates of 2048 rows `[x, y, z, mask]` (posed centred object,
-/// mask 1, then centred support, mask 0) → one stable logit per candidate.
+/// The stability classifier (`regrasp-small-v2`): candidates of 2048 rows `[x, y, z, mask]` (posed
+/// centred object, mask 1, then centred support, mask 0) → one stable logit per candidate. The
+/// graph's kNN inputs `neighbours1` and `neighbours2` are computed here ([`grouping`]) from the
+/// rows exactly as fed to the graph.
 #[derive(Debug)]
 pub struct StabilityClassifier {
     graph: Graph,
@@ -705,18 +760,63 @@ pub struct StabilityClassifier {
     threads: usize,
 }
 
+/// The kNN inputs of one classifier candidate ([`grouping::classifier_neighbours`]).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct CandidateNeighbours {
+    /// Per SA1 centroid, the rows (0..2048) of its [`K`] nearest rows.
+    pub sa1: [Neighbours; SA1_CENTROIDS],
+    /// Per SA2 centroid, the SA1 list entries (0..128) of its [`K`] nearest SA1 centroids.
+    pub sa2: [Neighbours; SA2_CENTROIDS],
+}
+
+impl CandidateNeighbours {
+    /// All zeros (to be filled).
+    pub fn zeroed() -> CandidateNeighbours {
+        CandidateNeighbours {
+            sa1: [[0; K]; SA1_CENTROIDS],
+            sa2: [[0; K]; SA2_CENTROIDS],
+        }
+    }
+}
+
+/// Computes the kNN inputs of `candidates` into `out` (same length), on up to `threads` threads.
+pub fn candidate_neighbours(candidates: &[grouping::Candidate], out: &mut [CandidateNeighbours], threads: usize) {
+    let fill = |cands: &[grouping::Candidate], out: &mut [CandidateNeighbours]| {
+        let mut scratch = grouping::Scratch::new();
+        for (c, o) in cands.iter().zip(out.iter_mut()) {
+            grouping::classifier_neighbours_with(&mut scratch, c, &mut o.sa1, &mut o.sa2);
+        }
+    };
+    let threads = threads.clamp(1, candidates.len().max(1));
+    if threads == 1 {
+        fill(candidates, out);
+        return;
+    }
+    let per = candidates.len().div_ceil(threads);
+    std::thread::scope(|s| {
+        for (cands, out) in candidates.chunks(per).zip(out.chunks_mut(per)) {
+            s.spawn(move || fill(cands, out));
+        }
+    });
+}
+
 impl StabilityClassifier {
-    /// Input name of the graph.
-    pub const INPUT: &'static str = "points";
+    /// Input names of the graph, in order.
+    pub const INPUTS: [&'static str; 3] = ["points", "neighbours1", "neighbours2"];
 
     /// Loads the graph from `bytes` (already checked against the manifest), `path` naming it in
-    /// errors.
+    /// errors. A `regrasp-small-v1` graph (one input `points`) is refused with
+    /// [`ModelError::V1Classifier`].
     pub fn from_bytes(
         path: PathBuf,
         bytes: &[u8],
         settings: &ModelSettings,
     ) -> Result<StabilityClassifier, ModelError> {
-        let inputs: [(&'static str, &[Option<usize>]); 1] = [(Self::INPUT, &[None, Some(CLASSIFIER_ROWS), Some(4)])];
+        let inputs: [InputSpec<'_>; 3] = [
+            (Self::INPUTS[0], Dtype::F32, &[None, Some(CLASSIFIER_ROWS), Some(4)]),
+            (Self::INPUTS[1], Dtype::I64, &[None, Some(SA1_CENTROIDS), Some(K)]),
+            (Self::INPUTS[2], Dtype::I64, &[None, Some(SA2_CENTROIDS), Some(K)]),
+        ];
         Ok(StabilityClassifier {
             graph: Graph::load(path, bytes, &inputs, settings.backend, settings.threads)?,
             batch: settings.classifier_batch.max(1),
@@ -731,22 +831,30 @@ impl StabilityClassifier {
 
     /// The stable logits of `points.len() / 2048` candidates (each 2048 consecutive rows, see the
     /// type doc), computed in mini-batches of [`StabilityClassifier::batch`] candidates (tract:
-    /// up to `threads` mini-batches at once). The stable probability is `sigmoid(logit)`.
+    /// up to `threads` mini-batches at once, each computing its own kNN inputs; ort: the kNN of a
+    /// mini-batch on `threads` threads, then one graph call). The stable probability is
+    /// `sigmoid(logit)`.
     pub fn stable_logits(&self, points: &[[f32; 4]]) -> Result<Vec<f32>, ModelError> {
-        let path = &self.graph.path;
-        if !points.len().is_multiple_of(CLASSIFIER_ROWS) {
-            return Err(ModelError::InputSize {
-                path: path.clone(),
-                input: Self::INPUT,
-                found: points.len() * 4,
-                expected: CLASSIFIER_ROWS * 4,
-            });
-        }
-        let chunks: Vec<&[[f32; 4]]> = points.chunks(self.batch * CLASSIFIER_ROWS).collect();
-        let parallel = self.threads > 1 && chunks.len() > 1 && matches!(self.graph.engine, Engine::Tract(_));
-        let results: Vec<Result<Vec<f32>, ModelError>> = if parallel {
+        self.stable_logits_timed(points).map(|(logits, _)| logits)
+    }
+
+    /// [`StabilityClassifier::stable_logits`] and the time spent computing the kNN inputs, summed
+    /// over the threads that computed them (thread time, not wall time).
+    pub fn stable_logits_timed(&self, points: &[[f32; 4]]) -> Result<(Vec<f32>, Duration), ModelError> {
+        let candidates = self.candidates(points)?;
+        let chunks: Vec<&[grouping::Candidate]> = candidates.chunks(self.batch).collect();
+        let tract = matches!(self.graph.engine, Engine::Tract(_));
+        let knn_threads = if tract { 1 } else { self.threads };
+        let run = |chunk: &[grouping::Candidate]| -> TimedBatch {
+            let t = Instant::now();
+            let mut nb = vec![CandidateNeighbours::zeroed(); chunk.len()];
+            candidate_neighbours(chunk, &mut nb, knn_threads);
+            let knn = t.elapsed() * knn_threads.min(chunk.len()) as u32;
+            self.run_batch(chunk, &nb).map(|l| (l, knn))
+        };
+        let results: Vec<TimedBatch> = if tract && self.threads > 1 && chunks.len() > 1 {
             let next = std::sync::atomic::AtomicUsize::new(0);
-            let slots: Vec<std::sync::Mutex<Option<BatchResult>>> =
+            let slots: Vec<std::sync::Mutex<Option<TimedBatch>>> =
                 chunks.iter().map(|_| std::sync::Mutex::new(None)).collect();
             std::thread::scope(|s| {
                 for _ in 0..self.threads.min(chunks.len()) {
@@ -754,7 +862,7 @@ impl StabilityClassifier {
                         loop {
                             let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
                             let Some(chunk) = chunks.get(i) else { break };
-                            let r = self.run_batch(chunk);
+                            let r = run(chunk);
                             if let Some(slot) = slots.get(i) {
                                 *slot.lock().unwrap_or_else(std::sync::PoisonError::into_inner) = Some(r);
                             }
@@ -771,23 +879,78 @@ impl StabilityClassifier {
                 })
                 .collect()
         } else {
-            chunks.iter().map(|c| self.run_batch(c)).collect()
+            chunks.iter().map(|c| run(c)).collect()
         };
-        let mut logits = Vec::with_capacity(points.len() / CLASSIFIER_ROWS);
+        let mut logits = Vec::with_capacity(candidates.len());
+        let mut knn = Duration::ZERO;
         for r in results {
-            logits.extend(r?);
+            let (l, t) = r?;
+            logits.extend(l);
+            knn += t;
+        }
+        Ok((logits, knn))
+    }
+
+    /// The stable logits of the candidates of `points` with their kNN inputs given (one entry of
+    /// `neighbours` per candidate, e.g. from [`candidate_neighbours`]), in mini-batches, one at a
+    /// time. Indices out of range are an error of the back end, not a panic.
+    pub fn stable_logits_with(
+        &self,
+        points: &[[f32; 4]],
+        neighbours: &[CandidateNeighbours],
+    ) -> Result<Vec<f32>, ModelError> {
+        let candidates = self.candidates(points)?;
+        if neighbours.len() != candidates.len() {
+            return Err(ModelError::InputSize {
+                path: self.graph.path.clone(),
+                input: Self::INPUTS[1],
+                found: neighbours.len() * SA1_CENTROIDS * K,
+                expected: candidates.len() * SA1_CENTROIDS * K,
+            });
+        }
+        let mut logits = Vec::with_capacity(candidates.len());
+        for (c, n) in candidates.chunks(self.batch).zip(neighbours.chunks(self.batch)) {
+            logits.extend(self.run_batch(c, n)?);
         }
         Ok(logits)
     }
 
-    fn run_batch(&self, points: &[[f32; 4]]) -> Result<Vec<f32>, ModelError> {
-        let b = points.len() / CLASSIFIER_ROWS;
-        let flat: Vec<f32> = points.iter().flatten().copied().collect();
-        let (shape, data) = self.graph.run(&[Input {
-            name: Self::INPUT,
-            shape: vec![b, CLASSIFIER_ROWS, 4],
-            data: &flat,
-        }])?;
+    /// `points` as whole candidates, or an error when it is not a multiple of 2048 rows.
+    fn candidates<'p>(&self, points: &'p [[f32; 4]]) -> Result<&'p [grouping::Candidate], ModelError> {
+        let (candidates, rest) = points.as_chunks::<CLASSIFIER_ROWS>();
+        if !rest.is_empty() {
+            return Err(ModelError::InputSize {
+                path: self.graph.path.clone(),
+                input: Self::INPUTS[0],
+                found: points.len() * 4,
+                expected: CLASSIFIER_ROWS * 4,
+            });
+        }
+        Ok(candidates)
+    }
+
+    fn run_batch(&self, candidates: &[grouping::Candidate], nb: &[CandidateNeighbours]) -> BatchResult {
+        let b = candidates.len();
+        let flat = candidates.as_flattened().as_flattened();
+        let n1: Vec<i64> = nb.iter().flat_map(|n| n.sa1.as_flattened()).copied().collect();
+        let n2: Vec<i64> = nb.iter().flat_map(|n| n.sa2.as_flattened()).copied().collect();
+        let (shape, data) = self.graph.run(&[
+            Input {
+                name: Self::INPUTS[0],
+                shape: vec![b, CLASSIFIER_ROWS, 4],
+                data: Data::F32(flat),
+            },
+            Input {
+                name: Self::INPUTS[1],
+                shape: vec![b, SA1_CENTROIDS, K],
+                data: Data::I64(&n1),
+            },
+            Input {
+                name: Self::INPUTS[2],
+                shape: vec![b, SA2_CENTROIDS, K],
+                data: Data::I64(&n2),
+            },
+        ])?;
         let expected = vec![b, 1];
         if shape != expected || data.len() != b {
             return Err(ModelError::OutputShape {
@@ -804,6 +967,9 @@ impl StabilityClassifier {
 
 /// The logits of one mini-batch.
 type BatchResult = Result<Vec<f32>, ModelError>;
+
+/// The logits of one mini-batch and the thread time of its kNN.
+type TimedBatch = Result<(Vec<f32>, Duration), ModelError>;
 
 /// Both placement networks, loaded from one model folder after the manifest check.
 #[derive(Debug)]
@@ -854,6 +1020,8 @@ mod tests {
         noise: Vec<[f32; 3]>,
         poses: Vec<[f32; 6]>,
         classifier_points: Vec<Vec<[f32; 4]>>,
+        classifier_neighbours1: Vec<Vec<[i64; K]>>,
+        classifier_neighbours2: Vec<Vec<[i64; K]>>,
         stable_logit: Vec<f32>,
     }
 
@@ -895,11 +1063,38 @@ mod tests {
     }
 
     #[test]
+    fn rust_knn_equals_the_indices_torch_used() {
+        let f = fixture();
+        assert!(!f.classifier_points.is_empty());
+        assert_eq!(f.classifier_neighbours1.len(), f.classifier_points.len());
+        assert_eq!(f.classifier_neighbours2.len(), f.classifier_points.len());
+        let candidates: Vec<grouping::Candidate> = f
+            .classifier_points
+            .iter()
+            .map(|c| <grouping::Candidate>::try_from(c.as_slice()).expect("fixture candidates have 2048 rows"))
+            .collect();
+        let mut got = vec![CandidateNeighbours::zeroed(); candidates.len()];
+        candidate_neighbours(&candidates, &mut got, 2);
+        for (b, n) in got.iter().enumerate() {
+            assert_eq!(
+                n.sa1.as_slice(),
+                f.classifier_neighbours1[b].as_slice(),
+                "candidate {b}, neighbours1"
+            );
+            assert_eq!(
+                n.sa2.as_slice(),
+                f.classifier_neighbours2[b].as_slice(),
+                "candidate {b}, neighbours2"
+            );
+        }
+    }
+
+    #[test]
     fn tract_reproduces_torch_on_the_fixture() {
         let f = fixture();
-        // Batch 3 over 4 candidates exercises a short last mini-batch and the threaded path.
+        // Batch 1 over the fixture's candidates exercises the threaded path.
         let settings = ModelSettings {
-            classifier_batch: 3,
+            classifier_batch: 1,
             threads: 2,
             ..ModelSettings::default()
         };
@@ -925,6 +1120,21 @@ mod tests {
             )
             .unwrap();
         assert!(max_diff(one[0], poses[1]) <= 1e-5);
+        // Neighbours given from outside, one mini-batch, give the same logits.
+        let points: Vec<[f32; 4]> = f.classifier_points.iter().flatten().copied().collect();
+        let (candidates, _) = points.as_chunks::<CLASSIFIER_ROWS>();
+        let mut nb = vec![CandidateNeighbours::zeroed(); candidates.len()];
+        candidate_neighbours(candidates, &mut nb, 1);
+        let given = models.classifier.stable_logits_with(&points, &nb).unwrap();
+        assert!(max_diff(given.iter().copied(), logits.iter().copied()) <= 1e-6);
+        assert!(matches!(
+            models.classifier.stable_logits_with(&points, &nb[1..]),
+            Err(ModelError::InputSize { .. })
+        ));
+        assert!(matches!(
+            models.classifier.stable_logits(&points[1..]),
+            Err(ModelError::InputSize { .. })
+        ));
     }
 
     #[cfg(feature = "ort")]
@@ -958,7 +1168,7 @@ mod tests {
         std::fs::write(dir.path().join("c.onnx"), classifier).unwrap();
         let entry = |name: &str, b: &[u8]| serde_json::json!({"path": name, "sha256": sha256_hex(b), "bytes": b.len()});
         let manifest = serde_json::json!({
-            "format": MANIFEST_FORMAT, "version": 1, "architecture": "test", "points_per_cloud": 1024,
+            "format": MANIFEST_FORMAT, "version": 1, "architecture": ARCHITECTURE, "points_per_cloud": 1024,
             "files": {"proposal": entry("p.onnx", proposal), "classifier": entry("c.onnx", classifier)},
         });
         std::fs::write(dir.path().join("manifest.json"), manifest.to_string()).unwrap();
@@ -1019,6 +1229,7 @@ mod tests {
             ),
             ("\"path\":\"p.onnx\"", "\"path\":\"../p.onnx\"", "files.proposal.path"),
             ("regrasp-placement-models", "other", "format"),
+            ("regrasp-small-v2", "regrasp-small-v1", "architecture"),
         ] {
             assert!(text.contains(from), "{text}");
             std::fs::write(&path, text.replace(from, to)).unwrap();
@@ -1033,6 +1244,86 @@ mod tests {
             Manifest::load(dir.path()),
             Err(ModelError::ManifestParse { .. })
         ));
+    }
+
+    /// Protobuf encoding helpers for a minimal ONNX model (tests only).
+    fn varint(mut v: u64, out: &mut Vec<u8>) {
+        while v >= 0x80 {
+            out.push((v as u8) | 0x80);
+            v >>= 7;
+        }
+        out.push(v as u8);
+    }
+
+    fn field(tag: u64, bytes: &[u8], out: &mut Vec<u8>) {
+        varint(tag << 3 | 2, out);
+        varint(bytes.len() as u64, out);
+        out.extend_from_slice(bytes);
+    }
+
+    /// An ONNX model (opset 17) whose inputs are `inputs` (f32), each passed through Identity to
+    /// an output.
+    fn identity_model(inputs: &[&str]) -> Vec<u8> {
+        let mut graph = Vec::new();
+        for (i, name) in inputs.iter().enumerate() {
+            let out = format!("out{i}");
+            let mut node = Vec::new();
+            field(1, name.as_bytes(), &mut node);
+            field(2, out.as_bytes(), &mut node);
+            field(4, b"Identity", &mut node);
+            field(1, &node, &mut graph);
+        }
+        field(2, b"g", &mut graph);
+        // ValueInfoProto { name, type: TypeProto { tensor_type: { elem_type: FLOAT } } }
+        let value_info = |name: &str| {
+            let mut tensor = Vec::new();
+            varint(1 << 3, &mut tensor);
+            varint(1, &mut tensor);
+            let mut ty = Vec::new();
+            field(1, &tensor, &mut ty);
+            let mut vi = Vec::new();
+            field(1, name.as_bytes(), &mut vi);
+            field(2, &ty, &mut vi);
+            vi
+        };
+        for name in inputs {
+            field(11, &value_info(name), &mut graph);
+        }
+        for i in 0..inputs.len() {
+            field(12, &value_info(&format!("out{i}")), &mut graph);
+        }
+        let mut model = Vec::new();
+        varint(1 << 3, &mut model);
+        varint(8, &mut model);
+        field(7, &graph, &mut model);
+        let mut opset = Vec::new();
+        varint(2 << 3, &mut opset);
+        varint(17, &mut opset);
+        field(8, &opset, &mut model);
+        model
+    }
+
+    #[test]
+    fn a_v1_classifier_is_refused_by_name() {
+        let settings = ModelSettings::default();
+        let path = PathBuf::from("/m/placement-classifier.onnx");
+        let err = StabilityClassifier::from_bytes(path.clone(), &identity_model(&["points"]), &settings).unwrap_err();
+        assert!(
+            matches!(&err, ModelError::V1Classifier { path: p, .. } if *p == path),
+            "{err}"
+        );
+        let text = err.to_string();
+        assert!(
+            text.contains("/m/placement-classifier.onnx") && text.contains("regrasp-small-v1"),
+            "{text}"
+        );
+        // Other wrong inputs are named as such.
+        let err =
+            StabilityClassifier::from_bytes(path, &identity_model(&["points", "nb1", "nb2"]), &settings).unwrap_err();
+        assert!(
+            matches!(&err, ModelError::BadInputs { found, .. } if found[1] == "nb1"),
+            "{err}"
+        );
     }
 
     #[test]

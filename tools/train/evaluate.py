@@ -2,9 +2,10 @@
 
 Owns: replaying `models/placement-*.onnx` with onnxruntime on every validation item (views 0 + 1, no
 augmentation): proposal mean min distances (Eq. 1 terms as RMS point distances) and classifier accuracy,
-precision at score > 0.8, AUC over every filtered validation candidate. Must not touch: the test split.
+precision at score > 0.8, AUC over every filtered validation candidate (the classifier's neighbour
+indices by `nets.classifier_neighbours`, as Rust computes them). Must not touch: the test split.
 
-    python tools/train/evaluate.py --models models/ --data out/ds-train [--threads 1] [--out FILE.json]
+    python tools/train/evaluate.py --models models/ --data out/ds-train [--threads 1] [--out FILE.json] [--cache DIR]
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 import data as D  # noqa: E402
 import losses as L  # noqa: E402
+import nets  # noqa: E402
 
 
 def main() -> int:
@@ -31,6 +33,7 @@ def main() -> int:
     p.add_argument("--threads", type=int, default=1)
     p.add_argument("--poses", type=int, default=128)
     p.add_argument("--out", default=None)
+    p.add_argument("--cache", default=os.path.join("out", "train", "cache"), help="FPS cache folder")
     args = p.parse_args()
     import onnxruntime as ort
 
@@ -39,7 +42,7 @@ def main() -> int:
     torch.set_num_threads(args.threads)
     prop = ort.InferenceSession(os.path.join(args.models, "placement-proposal.onnx"), opts)
     cls = ort.InferenceSession(os.path.join(args.models, "placement-classifier.onnx"), opts)
-    data = D.TrainData(args.data, cache_dir=os.path.join("out", "train", "cache"))
+    data = D.TrainData(args.data, cache_dir=args.cache)
     t0 = time.time()
     noise = np.random.default_rng(12345).normal(size=(args.poses, 3)).astype(np.float32)
     noise[0] = 0.0
@@ -60,7 +63,9 @@ def main() -> int:
     cands = D.classifier_candidates(data.val_items)
     for i in range(0, len(cands), 64):
         batch = D.collate_classifier([D.classifier_sample(data, r, c, None, train=False) for r, c in cands[i : i + 64]])
-        logits.append(cls.run(None, {"points": batch["points"]})[0][:, 0])
+        nb1, nb2 = nets.classifier_neighbours(torch.from_numpy(batch["points"]))
+        feeds = {"points": batch["points"], "neighbours1": nb1.numpy(), "neighbours2": nb2.numpy()}
+        logits.append(cls.run(None, feeds)[0][:, 0])
         labels.append(batch["stable"])
     metrics = L.classifier_metrics(np.concatenate(labels), np.concatenate(logits))
     result = {

@@ -1,11 +1,17 @@
 """Exports trained placement networks to ONNX with their manifest and the Rust replay fixture.
 
 Owns: `models/placement-proposal.onnx`, `models/placement-classifier.onnx` (opset 17, float32,
-dynamic N / B, BatchNorm folded, eval mode, stable head only), `models/manifest.json` and
-`models/placement-fixture.json` (placement contract). Must not touch: training, datasets' contents.
+dynamic N / B, BatchNorm folded, eval mode, stable head only; the classifier takes its kNN indices as
+inputs, architecture "regrasp-small-v2"), `models/manifest.json` and `models/placement-fixture.json`
+(placement contract). Must not touch: training, datasets' contents.
 
     python tools/train/export.py --proposal out/train/proposal/best.pt \
-        --classifier out/train/classifier/best.pt --out models/ [--data out/ds-train]
+        --classifier out/train/classifier-v2/best.pt --out models/ [--data out/ds-train] \
+        [--proposal-onnx models/placement-proposal.onnx]
+
+`--proposal-onnx FILE` reuses an already exported proposal graph (copied byte for byte, its sha256 goes
+into the manifest) instead of exporting it again; the checkpoint given by `--proposal` must be the one it
+was exported from (the fixture's poses come from it, and the export checks the file reproduces them).
 """
 
 from __future__ import annotations
@@ -14,6 +20,7 @@ import argparse
 import hashlib
 import json
 import os
+import shutil
 import sys
 import warnings
 
@@ -51,15 +58,22 @@ def export_proposal(net: nets.ProposalNet, path: str) -> None:
 
 def export_classifier(net: nets.ClassifierNet, path: str) -> None:
     graph = nets.ClassifierGraph(nets.fold_all(net)).eval()
+    points = torch.from_numpy(np.random.default_rng(0).normal(scale=0.05, size=(2, 2048, 4)).astype(np.float32))
+    nb1, nb2 = nets.classifier_neighbours(points)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         torch.onnx.export(
             graph,
-            (torch.zeros(2, 2048, 4),),
+            (points, nb1, nb2),
             path,
-            input_names=["points"],
+            input_names=["points", "neighbours1", "neighbours2"],
             output_names=["stable_logit"],
-            dynamic_axes={"points": {0: "B"}, "stable_logit": {0: "B"}},
+            dynamic_axes={
+                "points": {0: "B"},
+                "neighbours1": {0: "B"},
+                "neighbours2": {0: "B"},
+                "stable_logit": {0: "B"},
+            },
             opset_version=OPSET,
             dynamo=False,
             do_constant_folding=True,
@@ -138,24 +152,27 @@ def knn_gap(points: np.ndarray, centroids: np.ndarray, k: int) -> float:
 
 
 def fixture_knn_gap(o: np.ndarray, s: np.ndarray, cls: np.ndarray) -> float:
-    """The smallest kNN gap of every grouping the two graphs do on the fixture's inputs."""
+    """The smallest kNN gap of every grouping on the fixture's inputs: the proposal graph's (TopK, k = 32) and
+    the classifier's neighbour indices (k = 16, computed outside the graph by the exact rule)."""
     gaps = []
     for cloud in (o, s):
         gaps += [knn_gap(cloud, cloud[:256], 32), knn_gap(cloud[:256], cloud[:64], 32)]
+    half, p1, p2, k = nets.CLS_HALF, nets.CLS_SA1_PART, nets.CLS_SA2_PART, nets.CLS_K
     for sample in cls:
         xyz = sample[:, :3]
-        c1 = np.concatenate([xyz[:128], xyz[1024:1152]])
-        gaps += [knn_gap(xyz, c1, 32), knn_gap(c1, np.concatenate([c1[:32], c1[128:160]]), 32)]
+        c1 = np.concatenate([xyz[:p1], xyz[half : half + p1]])
+        gaps += [knn_gap(xyz, c1, k), knn_gap(c1, np.concatenate([c1[:p2], c1[p1 : p1 + p2]]), k)]
     return min(gaps)
 
 
 def build_fixture(
     proposal: nets.ProposalNet, classifier: nets.ClassifierNet, data_root: str | None, batch: int | None = None
 ) -> dict:
-    """Inputs and torch outputs (folded eval graphs) of the contract's placement-fixture.json. The largest
-    classifier batch (4, 3, 2) and then the finest coordinate grid (none, 1e-5 m, 1e-4 m) that keep the file
-    under 200 KB are used; JSON needs about 50 KB per [2048, 4] sample, so in practice batch 2 on the
-    1e-5 m grid. `batch` forces a batch size (then the file may be larger)."""
+    """Inputs and torch outputs (folded eval graphs) of the contract's placement-fixture.json, with the
+    classifier's neighbour indices (`classifier_neighbours` of `classifier_points`, exactly as torch used
+    them). The largest classifier batch (4, 3, 2, 1) and then the finest coordinate grid (none, 1e-5 m,
+    1e-4 m) that keep the file under 200 KB are used; JSON needs about 60 KB per classifier sample (points
+    and indices). `batch` forces a batch size (then the file may be larger)."""
     # The option whose kNN groupings are farthest from a tie (on the 1e-5 m grid, 2 samples).
     options = fixture_inputs(data_root)
     gaps = [
@@ -169,13 +186,14 @@ def build_fixture(
     cgraph = nets.ClassifierGraph(nets.fold_all(classifier)).eval()
     noise = np.random.default_rng(1).normal(size=(8, 3))
     noise[0] = 0.0
-    for b in [batch] if batch else (4, 3, 2):
+    for b in [batch] if batch else (4, 3, 2, 1):
         for step in (None, 1e-5, 1e-4):
             o, s, z = rounded(obj, step), rounded(sup, step), rounded(noise, 1e-4)
             cls = classifier_inputs(o, s, tc, b, step)
             with torch.no_grad():
                 poses = pgraph(torch.from_numpy(o)[None], torch.from_numpy(s)[None], torch.from_numpy(z)).numpy()
-                logits = cgraph(torch.from_numpy(cls)).numpy()[:, 0]
+                nb1, nb2 = nets.classifier_neighbours(torch.from_numpy(cls))
+                logits = cgraph(torch.from_numpy(cls), nb1, nb2).numpy()[:, 0]
             fixture = {
                 "format": "regrasp-placement-fixture",
                 "version": 1,
@@ -187,6 +205,8 @@ def build_fixture(
                 "noise": preprocess.json_floats(z),
                 "poses": preprocess.json_floats(poses),
                 "classifier_points": preprocess.json_floats(cls),
+                "classifier_neighbours1": nb1.tolist(),
+                "classifier_neighbours2": nb2.tolist(),
                 "stable_logit": preprocess.json_floats(logits),
             }
             if batch or len(json.dumps(fixture, separators=(",", ":"))) < FIXTURE_LIMIT:
@@ -221,10 +241,29 @@ def training_summary(state: dict | None) -> dict:
     }
 
 
-def export_all(proposal, classifier, out: str, p_state=None, c_state=None, data_root=None, fixture_batch=None) -> dict:
+def dataset_relpath(path: str) -> str:
+    """The dataset folder relative to the checkout that holds it (the nearest folder above it with a
+    Cargo.toml; another worktree's out/ counts as its own), else relative to this checkout."""
+    here = os.path.abspath(path)
+    while os.path.dirname(here) != here:
+        here = os.path.dirname(here)
+        if os.path.isfile(os.path.join(here, "Cargo.toml")):
+            return os.path.relpath(path, here)
+    return os.path.relpath(path, os.path.dirname(os.path.dirname(HERE)))
+
+
+def export_all(
+    proposal, classifier, out: str, p_state=None, c_state=None, data_root=None, fixture_batch=None, proposal_onnx=None
+) -> dict:
+    """Writes the two graphs, the manifest and the fixture into `out`. `proposal_onnx`: an exported proposal
+    graph to reuse byte for byte (copied unless it already is out/placement-proposal.onnx) instead of
+    exporting `proposal` again."""
     os.makedirs(out, exist_ok=True)
     p_path, c_path = os.path.join(out, PROPOSAL_FILE), os.path.join(out, CLASSIFIER_FILE)
-    export_proposal(proposal, p_path)
+    if proposal_onnx is None:
+        export_proposal(proposal, p_path)
+    elif not (os.path.exists(p_path) and os.path.samefile(proposal_onnx, p_path)):
+        shutil.copyfile(proposal_onnx, p_path)
     export_classifier(classifier, c_path)
     info = (p_state or c_state or {}).get("info", {})
     manifest = {
@@ -236,12 +275,22 @@ def export_all(proposal, classifier, out: str, p_state=None, c_state=None, data_
         "files": {"proposal": file_info(p_path), "classifier": file_info(c_path)},
         "inputs": {
             "proposal": {"object_points": [1, 1024, 3], "support_points": [1, 1024, 3], "noise": ["N", 3]},
-            "classifier": {"points": ["B", 2048, 4]},
+            "classifier": {
+                "points": ["B", 2048, 4],
+                "neighbours1": ["B", nets.CLS_SA1_PART * 2, nets.CLS_K],
+                "neighbours2": ["B", nets.CLS_SA2_PART * 2, nets.CLS_K],
+            },
+        },
+        "classifier_knn": {
+            "k": nets.CLS_K,
+            "neighbours1": "16 nearest of the 2048 rows to each SA1 centroid (rows 0..64, then 1024..1088)",
+            "neighbours2": "16 nearest of the 128 SA1 centroids to each SA2 centroid (SA1 centroids 0..16, 64..80)",
+            "rule": "f32 ((dx*dx + dy*dy) + dz*dz) of the xyz columns, ascending by (distance, index)",
         },
         "outputs": {"proposal": {"poses": ["N", 6]}, "classifier": {"stable_logit": ["B", 1]}},
         "ops": {"proposal": graph_ops(p_path), "classifier": graph_ops(c_path)},
         "training": {
-            "dataset": info.get("dataset") and os.path.relpath(info["dataset"], os.path.dirname(os.path.dirname(HERE))),
+            "dataset": info.get("dataset") and dataset_relpath(info["dataset"]),
             "generator_version": info.get("dataset_generator_version"),
             "seed": info.get("dataset_seed"),
             "dataset_items": info.get("dataset_items"),
@@ -254,10 +303,24 @@ def export_all(proposal, classifier, out: str, p_state=None, c_state=None, data_
         json.dump(manifest, f, indent=1)
         f.write("\n")
     fixture = build_fixture(proposal, classifier, data_root, fixture_batch)
+    if proposal_onnx is not None:
+        check_proposal_file(p_path, fixture)
     with open(os.path.join(out, "placement-fixture.json"), "w", encoding="utf-8") as f:
         json.dump(fixture, f, separators=(",", ":"))
         f.write("\n")
     return manifest
+
+
+def check_proposal_file(path: str, fixture: dict) -> None:
+    """A reused proposal graph must reproduce the fixture's poses (i.e. come from the given checkpoint)."""
+    import onnxruntime as ort
+
+    feeds = {k: np.array(fixture[k], np.float32) for k in ("object_points", "support_points", "noise")}
+    feeds["object_points"], feeds["support_points"] = feeds["object_points"][None], feeds["support_points"][None]
+    got = ort.InferenceSession(path).run(None, feeds)[0]
+    err = float(np.abs(got - np.array(fixture["poses"])).max())
+    if err > 1e-4:
+        raise SystemExit(f"{path}: poses differ from the --proposal checkpoint's by {err:.3g} (expected <= 1e-4)")
 
 
 def main() -> int:
@@ -269,11 +332,16 @@ def main() -> int:
     p.add_argument(
         "--fixture-batch", type=int, default=None, help="classifier samples in the fixture (default: fit 200 KB)"
     )
+    p.add_argument(
+        "--proposal-onnx", default=None, help="reuse this exported proposal graph (byte for byte) instead of exporting"
+    )
     args = p.parse_args()
     proposal, p_state = load_checkpoint(args.proposal, "proposal")
     classifier, c_state = load_checkpoint(args.classifier, "classifier")
     data_root = args.data or p_state.get("info", {}).get("dataset")
-    manifest = export_all(proposal, classifier, args.out, p_state, c_state, data_root, args.fixture_batch)
+    manifest = export_all(
+        proposal, classifier, args.out, p_state, c_state, data_root, args.fixture_batch, args.proposal_onnx
+    )
     for key, f in manifest["files"].items():
         print(f"{key}: {os.path.join(args.out, f['path'])} {f['bytes']} bytes sha256 {f['sha256']}")
     size = os.path.getsize(os.path.join(args.out, "placement-fixture.json"))

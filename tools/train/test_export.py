@@ -1,7 +1,8 @@
 """Tests of export.py: a small randomly initialised pair of networks (with non-trivial BatchNorm
 statistics) is exported to a temporary folder; onnxruntime must match torch within 1e-4 for both
-graphs at several dynamic sizes, the graphs use only the allowed ops, and the manifest and the replay
-fixture follow the contract."""
+graphs at several dynamic sizes, the graphs use only the allowed ops (no TopK in the v2 classifier), a
+reused proposal graph is copied byte for byte, and the manifest and the replay fixture follow the
+contract."""
 
 from __future__ import annotations
 
@@ -64,30 +65,64 @@ def test_proposal_graph_matches_torch(exported):
         assert got.shape == (n, 6) and np.abs(got - ref).max() < 1e-4
 
 
+def classifier_feeds(pts: np.ndarray) -> dict:
+    nb1, nb2 = nets.classifier_neighbours(torch.from_numpy(pts))
+    return {"points": pts, "neighbours1": nb1.numpy(), "neighbours2": nb2.numpy()}
+
+
 def test_classifier_graph_matches_torch(exported):
     out, _, c, _ = exported
     sess = ort.InferenceSession(os.path.join(out, export.CLASSIFIER_FILE))
+    assert [(i.name, i.type) for i in sess.get_inputs()] == [
+        ("points", "tensor(float)"),
+        ("neighbours1", "tensor(int64)"),
+        ("neighbours2", "tensor(int64)"),
+    ]
     rng = np.random.default_rng(1)
     for b in (1, 5):
         pts = np.zeros((b, 2048, 4), np.float32)
         pts[:, :1024, :3], pts[:, :1024, 3] = clouds(rng, b), 1.0
         pts[:, 1024:, :3] = clouds(rng, b) * 2
-        got = sess.run(None, {"points": pts})[0]
-        with torch.no_grad():
+        feeds = classifier_feeds(pts)
+        assert feeds["neighbours1"].shape == (b, 128, 16) and feeds["neighbours2"].shape == (b, 32, 16)
+        got = sess.run(None, feeds)[0]
+        with torch.no_grad():  # the training forward computes the same indices itself
             ref = c(torch.from_numpy(pts))["stable_logit"].numpy()
         assert got.shape == (b, 1) and np.abs(got[:, 0] - ref).max() < 1e-4
+        # The graph really uses the given indices: other neighbours give another logit.
+        other = dict(feeds, neighbours1=np.full_like(feeds["neighbours1"], 5))
+        assert np.abs(sess.run(None, other)[0] - got).max() > 1e-4
 
 
 def test_graphs_use_only_allowed_ops_and_no_batchnorm(exported):
     _, _, _, manifest = exported
     for name, ops in manifest["ops"].items():
         assert set(ops) <= ALLOWED, (name, set(ops) - ALLOWED)
+    assert "TopK" not in manifest["ops"]["classifier"]
+
+
+def test_reused_proposal_graph_is_copied_byte_for_byte(exported, tmp_path):
+    out, p, c, manifest = exported
+    again = export.export_all(p, c, str(tmp_path), proposal_onnx=os.path.join(out, export.PROPOSAL_FILE))
+    assert again["files"]["proposal"] == manifest["files"]["proposal"]
+    copied = (tmp_path / export.PROPOSAL_FILE).read_bytes()
+    assert copied == open(os.path.join(out, export.PROPOSAL_FILE), "rb").read()
+    # A proposal graph that is not the given checkpoint's is refused.
+    torch.manual_seed(1)
+    other = randomise(nets.ProposalNet())
+    with pytest.raises(SystemExit, match="poses differ"):
+        export.export_all(other, c, str(tmp_path / "other"), proposal_onnx=os.path.join(out, export.PROPOSAL_FILE))
 
 
 def test_manifest_and_fixture(exported):
     out, _, _, manifest = exported
     assert manifest["format"] == "regrasp-placement-models" and manifest["version"] == 1
-    assert manifest["architecture"] == "regrasp-small-v1" and manifest["points_per_cloud"] == 1024
+    assert manifest["architecture"] == "regrasp-small-v2" and manifest["points_per_cloud"] == 1024
+    assert manifest["inputs"]["classifier"] == {
+        "points": ["B", 2048, 4],
+        "neighbours1": ["B", 128, 16],
+        "neighbours2": ["B", 32, 16],
+    }
     for entry in manifest["files"].values():
         blob = open(os.path.join(out, entry["path"]), "rb").read()
         assert entry["bytes"] == len(blob) and entry["sha256"] == hashlib.sha256(blob).hexdigest()
@@ -99,7 +134,11 @@ def test_manifest_and_fixture(exported):
     assert np.all(np.array(fx["noise"])[0] == 0) and np.array(fx["poses"]).shape == (8, 6)
     cls = np.array(fx["classifier_points"], np.float32)
     assert cls.shape[1:] == (2048, 4) and len(fx["stable_logit"]) == cls.shape[0]
-    got = ort.InferenceSession(os.path.join(out, export.CLASSIFIER_FILE)).run(None, {"points": cls})[0][:, 0]
+    nb1, nb2 = np.array(fx["classifier_neighbours1"]), np.array(fx["classifier_neighbours2"])
+    assert nb1.shape == (len(cls), 128, 16) and nb2.shape == (len(cls), 32, 16)
+    feeds = classifier_feeds(cls)  # recomputed from the points as read back from JSON: the same indices
+    assert np.array_equal(feeds["neighbours1"], nb1) and np.array_equal(feeds["neighbours2"], nb2)
+    got = ort.InferenceSession(os.path.join(out, export.CLASSIFIER_FILE)).run(None, feeds)[0][:, 0]
     assert np.abs(got - np.array(fx["stable_logit"])).max() < 1e-4
     feeds = {k: np.array(fx[k], np.float32) for k in ("object_points", "support_points", "noise")}
     feeds["object_points"], feeds["support_points"] = feeds["object_points"][None], feeds["support_points"][None]
