@@ -4,7 +4,8 @@
 //! Models come from `$REGRASP_MODELS`, else the crate's `models/`. Before timing, the bench prints
 //! where one query's time goes (median of a few queries): preprocessing, proposal network,
 //! classifier input assembly, classifier (and of it the kNN grouping, thread time), CEM
-//! bookkeeping. The kNN grouping of one candidate and the classifier graph alone (neighbours
+//! bookkeeping. tract runs twice: with the classifier planned for its fixed batch (the default)
+//! and, as the baseline, with a symbolic batch. The kNN grouping of one candidate and the classifier graph alone (neighbours
 //! given) are benched separately.
 
 use criterion::{Criterion, criterion_group, criterion_main};
@@ -51,16 +52,12 @@ fn query() -> PlacementQuery {
     }
 }
 
-fn load(backend: Backend) -> Option<LearnedPlacer> {
+fn load(label: &str, settings: &ModelSettings) -> Option<LearnedPlacer> {
     let dir = model_dir(None);
-    let settings = ModelSettings {
-        backend,
-        ..ModelSettings::default()
-    };
-    match LearnedPlacer::load(&dir, &settings, CemSettings::default()) {
+    match LearnedPlacer::load(&dir, settings, CemSettings::default()) {
         Ok(p) => Some(p),
         Err(e) => {
-            eprintln!("placement bench ({backend}): skipped, {e}");
+            eprintln!("placement bench ({label}): skipped, {e}");
             None
         }
     }
@@ -89,13 +86,14 @@ fn breakdown(placer: &LearnedPlacer, query: &PlacementQuery, runs: usize) -> Que
     }
 }
 
-fn bench_backend(c: &mut Criterion, backend: Backend) {
-    let Some(placer) = load(backend) else { return };
+/// Benches one engine configuration under `label` (the group name after `placement/`).
+fn bench_backend(c: &mut Criterion, label: &str, settings: ModelSettings) {
+    let Some(placer) = load(label, &settings) else { return };
     let q = query();
     let t = breakdown(&placer, &q, 5);
     let ms = |d: Duration| d.as_secs_f64() * 1e3;
     eprintln!(
-        "placement/{backend}: median stages of one query (128 proposals, {} classifier evaluations, batch {}): \
+        "placement/{label}: median stages of one query (128 proposals, {} classifier evaluations, batch {}): \
          preprocess {:.1} ms, proposal {:.1} ms, classifier inputs {:.1} ms, classifier {:.1} ms \
          (of it kNN grouping {:.1} ms thread time), CEM bookkeeping {:.1} ms",
         t.evaluations,
@@ -107,7 +105,7 @@ fn bench_backend(c: &mut Criterion, backend: Backend) {
         ms(t.grouping),
         ms(t.bookkeeping)
     );
-    let mut group = c.benchmark_group(format!("placement/{backend}"));
+    let mut group = c.benchmark_group(format!("placement/{label}"));
     group.sample_size(10).measurement_time(Duration::from_secs(20));
     group.bench_function("query/128", |b| {
         let mut i = 0u64;
@@ -199,9 +197,19 @@ fn bench_grouping(c: &mut Criterion) {
 
 fn placement(c: &mut Criterion) {
     bench_grouping(c);
-    bench_backend(c, Backend::Tract);
+    bench_backend(c, "tract", ModelSettings::default());
+    // The baseline of the fixed-batch plan, in the same process.
+    let symbolic = ModelSettings {
+        tract_fixed_batch: false,
+        ..ModelSettings::default()
+    };
+    bench_backend(c, "tract-symbolic-batch", symbolic);
     if cfg!(feature = "ort") && std::env::var_os("ORT_DYLIB_PATH").is_some() {
-        bench_backend(c, Backend::Ort);
+        let ort = ModelSettings {
+            backend: Backend::Ort,
+            ..ModelSettings::default()
+        };
+        bench_backend(c, "ort", ort);
     } else {
         eprintln!("placement/ort: skipped (needs --features ort and ORT_DYLIB_PATH)");
     }

@@ -388,6 +388,10 @@ pub struct ModelSettings {
     /// runs this many classifier mini-batches at once; ONNX Runtime gets it as its intra-op
     /// thread count.
     pub threads: usize,
+    /// tract only: plan the classifier for exactly `classifier_batch` candidates per call
+    /// (default true; short calls are padded). A symbolic batch accepts any size but runs about
+    /// a fifth slower, because tract cannot pick its kernels for unknown shapes.
+    pub tract_fixed_batch: bool,
 }
 
 impl Default for ModelSettings {
@@ -396,6 +400,7 @@ impl Default for ModelSettings {
             backend: Backend::Tract,
             classifier_batch: DEFAULT_CLASSIFIER_BATCH,
             threads: std::thread::available_parallelism().map_or(1, |n| n.get().min(4)),
+            tract_fixed_batch: true,
         }
     }
 }
@@ -448,6 +453,9 @@ struct Graph {
     path: PathBuf,
     backend: Backend,
     engine: Engine,
+    /// The batch size the plan was specialised to, if any: every run must then pass exactly
+    /// this many rows in the dynamic dimension (callers pad).
+    fixed_batch: Option<usize>,
 }
 
 fn boxed(e: impl Into<Box<dyn std::error::Error + Send + Sync>>) -> Box<dyn std::error::Error + Send + Sync> {
@@ -456,19 +464,30 @@ fn boxed(e: impl Into<Box<dyn std::error::Error + Send + Sync>>) -> Box<dyn std:
 
 impl Graph {
     /// Parses and plans `bytes`. `inputs`: the contract's input names and shapes, `None` for a
-    /// dynamic (batch) dimension.
+    /// dynamic (batch) dimension. `tract_batch`: with tract, plan for exactly this batch size
+    /// instead of a symbolic one (tract then fixes every shape at load time and picks faster
+    /// kernels: about a fifth off the classifier's time); ONNX Runtime stays dynamic.
     fn load(
         path: PathBuf,
         bytes: &[u8],
         inputs: &[InputSpec<'_>],
         backend: Backend,
         threads: usize,
+        tract_batch: Option<usize>,
     ) -> Result<Graph, ModelError> {
-        let engine = match backend {
-            Backend::Tract => Engine::Tract(load_tract(&path, bytes, inputs)?),
-            Backend::Ort => load_ort(&path, bytes, inputs, threads)?,
+        let (engine, fixed_batch) = match backend {
+            Backend::Tract => (
+                Engine::Tract(load_tract(&path, bytes, inputs, tract_batch)?),
+                tract_batch,
+            ),
+            Backend::Ort => (load_ort(&path, bytes, inputs, threads)?, None),
         };
-        Ok(Graph { path, backend, engine })
+        Ok(Graph {
+            path,
+            backend,
+            engine,
+            fixed_batch,
+        })
     }
 
     /// Runs the graph on `inputs` (in contract order) and returns its first output's shape and data.
@@ -510,6 +529,7 @@ fn load_tract(
     path: &Path,
     bytes: &[u8],
     inputs: &[InputSpec<'_>],
+    fixed_batch: Option<usize>,
 ) -> Result<Arc<tract_onnx::prelude::TypedSimplePlan>, ModelError> {
     use tract_onnx::prelude::*;
     let load_err = |e: TractError| ModelError::Load {
@@ -531,7 +551,10 @@ fn load_tract(
     for (i, (_, dtype, shape)) in inputs.iter().enumerate() {
         let dims: TVec<TDim> = shape
             .iter()
-            .map(|d| d.map_or_else(|| TDim::from(batch.clone()), TDim::from))
+            .map(|d| match (*d, fixed_batch) {
+                (Some(n), _) | (None, Some(n)) => TDim::from(n),
+                (None, None) => TDim::from(batch.clone()),
+            })
             .collect();
         let dt = match dtype {
             Dtype::F32 => f32::datum_type(),
@@ -685,7 +708,7 @@ impl ProposalNet {
             (Self::INPUTS[2], Dtype::F32, &[None, Some(3)]),
         ];
         Ok(ProposalNet {
-            graph: Graph::load(path, bytes, &inputs, settings.backend, settings.threads)?,
+            graph: Graph::load(path, bytes, &inputs, settings.backend, settings.threads, None)?,
         })
     }
 
@@ -818,7 +841,14 @@ impl StabilityClassifier {
             (Self::INPUTS[2], Dtype::I64, &[None, Some(SA2_CENTROIDS), Some(K)]),
         ];
         Ok(StabilityClassifier {
-            graph: Graph::load(path, bytes, &inputs, settings.backend, settings.threads)?,
+            graph: Graph::load(
+                path,
+                bytes,
+                &inputs,
+                settings.backend,
+                settings.threads,
+                settings.tract_fixed_batch.then_some(settings.classifier_batch.max(1)),
+            )?,
             batch: settings.classifier_batch.max(1),
             threads: settings.threads.max(1),
         })
@@ -929,8 +959,30 @@ impl StabilityClassifier {
         Ok(candidates)
     }
 
+    /// One graph call on at most [`StabilityClassifier::batch`] candidates. A plan fixed to the
+    /// batch size gets a short batch padded with copies of its last candidate, whose logits are
+    /// dropped.
     fn run_batch(&self, candidates: &[grouping::Candidate], nb: &[CandidateNeighbours]) -> BatchResult {
-        let b = candidates.len();
+        let real = candidates.len();
+        let b = self.graph.fixed_batch.map_or(real, |fixed| fixed.max(real));
+        let padded: Vec<grouping::Candidate>;
+        let padded_nb: Vec<CandidateNeighbours>;
+        let (candidates, nb) = match (candidates.last(), nb.last()) {
+            (Some(last), Some(last_nb)) if b > real => {
+                padded = candidates
+                    .iter()
+                    .chain(std::iter::repeat_n(last, b - real))
+                    .copied()
+                    .collect();
+                padded_nb = nb
+                    .iter()
+                    .chain(std::iter::repeat_n(last_nb, b - real))
+                    .cloned()
+                    .collect();
+                (&padded[..], &padded_nb[..])
+            }
+            _ => (candidates, nb),
+        };
         let flat = candidates.as_flattened().as_flattened();
         let n1: Vec<i64> = nb.iter().flat_map(|n| n.sa1.as_flattened()).copied().collect();
         let n2: Vec<i64> = nb.iter().flat_map(|n| n.sa2.as_flattened()).copied().collect();
@@ -960,6 +1012,8 @@ impl StabilityClassifier {
                 expected,
             });
         }
+        let mut data = data;
+        data.truncate(real);
         check_finite(&self.graph.path, "stable_logit", &data)?;
         Ok(data)
     }
@@ -1135,6 +1189,34 @@ mod tests {
             models.classifier.stable_logits(&points[1..]),
             Err(ModelError::InputSize { .. })
         ));
+    }
+
+    #[test]
+    fn fixed_batch_plans_pad_short_calls_and_match_the_symbolic_plan() {
+        let f = fixture();
+        let points: Vec<[f32; 4]> = f.classifier_points.iter().flatten().copied().collect();
+        let symbolic = load(&ModelSettings {
+            tract_fixed_batch: false,
+            ..ModelSettings::default()
+        });
+        let reference = symbolic.classifier.stable_logits(&points).unwrap();
+        // Batch 3 > the fixture's candidates: every call is short and padded; batch 1: none is.
+        for batch in [1, 3] {
+            let fixed = load(&ModelSettings {
+                classifier_batch: batch,
+                threads: 1,
+                ..ModelSettings::default()
+            });
+            assert_eq!(fixed.classifier.graph.fixed_batch, Some(batch));
+            let logits = fixed.classifier.stable_logits(&points).unwrap();
+            assert_eq!(logits.len(), f.stable_logit.len(), "batch {batch}: padding rows leaked");
+            let d = max_diff(logits.iter().copied(), reference.iter().copied());
+            assert!(
+                d <= 1e-5,
+                "batch {batch}: fixed plan differs from the symbolic one by {d}"
+            );
+        }
+        assert_eq!(symbolic.classifier.graph.fixed_batch, None);
     }
 
     #[cfg(feature = "ort")]
