@@ -31,6 +31,7 @@ pub mod dataset;
 pub mod eval;
 pub mod geometry;
 pub mod placement;
+pub mod robot;
 pub mod seed;
 pub mod shapes;
 pub mod sim;

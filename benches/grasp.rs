@@ -1,0 +1,16 @@
+//! Grasp synthesis (placeholder until it lands).
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use regrasp::robot::kinematics::Ur5Kinematics;
+use std::hint::black_box;
+
+fn grasp(c: &mut Criterion) {
+    let k = Ur5Kinematics::default();
+    let q = [0.3, -1.2, 1.1, -0.4, 0.9, 2.0];
+    c.bench_function("robot/fk-grasp-placeholder", |b| {
+        b.iter(|| k.flange_in_base(black_box(&q)))
+    });
+}
+
+criterion_group!(benches, grasp);
+criterion_main!(benches);
