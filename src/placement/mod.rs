@@ -19,6 +19,8 @@ pub mod cem;
 pub mod grouping;
 pub mod jiang;
 pub mod learned;
+mod engine;
+mod manifest;
 pub mod models;
 pub mod preprocess;
 
