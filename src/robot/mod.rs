@@ -18,6 +18,7 @@
 
 pub mod kinematics;
 pub mod primitive;
+pub mod timing;
 
 /// Positions of the six UR5 joints in radians: base, shoulder, elbow, wrist 1, wrist 2, wrist 3.
 pub type Joints = [f64; 6];
