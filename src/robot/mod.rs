@@ -17,6 +17,7 @@
 //! top at z = 0); where the base sits in it is the robot's mount, `base_in_world`.
 
 pub mod kinematics;
+pub mod path;
 pub mod primitive;
 pub mod timing;
 
