@@ -8,6 +8,7 @@ pub mod camera;
 mod camera_raycast;
 pub mod judge;
 pub mod noise;
+pub mod observe;
 pub mod physics;
 pub mod scene;
 pub mod settings;
