@@ -10,13 +10,22 @@
 //! **Must not touch:** ground-truth meshes of scene objects (obstacles come from clouds), physics,
 //! learned models, hardware and its protocols.
 //!
-//! **Main types:** [`Joints`], [`kinematics::Ur5Kinematics`], [`kinematics::DhParameters`].
+//! **Main types:** [`Joints`], [`kinematics::Ur5Kinematics`], [`kinematics::DhParameters`],
+//! [`model::RobotModel`], [`model::JointLimits`], [`model::LinkGeometry`], [`ik::IkSolutions`], [`ik::IkBranch`],
+//! [`gripper::Gripper`], [`obstacles::Obstacle`], [`obstacles::CollisionScene`], [`obstacles::HeldObject`],
+//! [`collision::CollisionModel`].
 //!
 //! Frames: the robot's `base` frame is the UR base frame (z up, along joint 1); `flange` is the
 //! tool flange (tool0: z out of the flange). The world frame of scenes is the table frame (table
 //! top at z = 0); where the base sits in it is the robot's mount, `base_in_world`.
 
+pub mod collision;
+pub mod gripper;
+pub mod ik;
 pub mod kinematics;
+pub mod obstacles;
+pub mod model;
+pub mod motion;
 pub mod path;
 pub mod primitive;
 pub mod timing;

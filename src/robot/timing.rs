@@ -17,7 +17,9 @@
 use super::{JOINTS, Joints};
 use std::time::Duration;
 
-/// UR's host-side maximum joint speed, rad/s (URScript `movej`/`servoj` limit).
+/// UR's host-side maximum joint speed, rad/s (URScript `movej`/`servoj` limit). The controller
+/// documents 3.14, not π.
+#[allow(clippy::approx_constant)]
 pub const UR_MAX_JOINT_SPEED: f64 = 3.14;
 
 /// UR's host-side maximum joint acceleration, rad/s².
@@ -259,8 +261,7 @@ pub fn time_path(waypoints: &[Joints], limits: &MotionLimits, period: Duration) 
         let delta: Joints = std::array::from_fn(|j| b[j] - a[j]);
         // The normalised limits: the slowest joint (relative to its distance) sets the pace.
         let (mut speed, mut accel) = (f64::INFINITY, f64::INFINITY);
-        for j in 0..JOINTS {
-            let d = delta[j].abs();
+        for (j, d) in delta.iter().map(|d| d.abs()).enumerate() {
             if d > 0.0 {
                 speed = speed.min(limits.max_velocity[j] / d);
                 accel = accel.min(limits.max_acceleration[j] / d);

@@ -1,0 +1,834 @@
+//! Collision checks of the UR5, its 2F-85 gripper at a given opening and a held object against
+//! the table and obstacles known from partial clouds, and against themselves.
+//!
+//! **Owns:** [`CollisionModel`] (the arm's and gripper's parry shapes, built once, and the
+//! self-collision pairs to test), [`CollisionSettings`], [`CheckOptions`], the report types
+//! [`Collision`], [`Body`] and [`Cause`]. **Must not touch:** ground-truth meshes, inverse
+//! kinematics and planning (callers pass joint vectors), physics.
+//!
+//! **Main types:** [`CollisionModel`], [`CollisionSettings`], [`CheckOptions`], [`Support`],
+//! [`Collision`], [`Body`].
+//!
+//! How a check runs (no broad phase; a handful of bodies against a handful of obstacles):
+//! every piece (one primitive of a link, of the gripper, or the held object's volume) is placed in
+//! the world, its world AABB is computed, and only pieces whose AABB meets an obstacle's AABB get
+//! parry's exact `intersection_test`. The table is the half-space below `table_height +
+//! table_clearance`; the lowest point of a convex piece is exactly its AABB's lowest corner, so
+//! the AABB alone decides table contact. A pair parry's intersection test calls intersecting is
+//! confirmed with its distance query (the GJK intersection test alone reported a cylinder and a
+//! capsule 0.93 mm apart as touching). Pairs parry cannot test count as collisions.
+//!
+//! Which pairs are tested:
+//! - every link piece, gripper part and the held object against the table (except links fixed to
+//!   the base, which stands on the table) and against every obstacle not ignored;
+//! - self-collision: link pieces of non-adjacent links (chain index differs by more than one) and
+//!   gripper parts against every link but the last (`wrist_3_link`, which carries the gripper),
+//!   minus the pairs found in contact in every one of [`SELF_COLLISION_SAMPLES`] random
+//!   configurations when the model is built (they overlap by construction, as MoveIt's setup
+//!   assistant's "always in collision" pairs; listed by [`CollisionModel::disabled_pairs`]);
+//! - the held object against every link (it is rigidly attached to the gripper, so it is not
+//!   tested against the gripper, whose pads legitimately touch it).
+//!
+//! The grasped object and its support: grasp synthesis tests the gripper alone with
+//! [`CollisionModel::gripper_collision`], whose `ignore` skips the grasped object's own obstacle.
+//! When an object is held, the caller removes its cloud's obstacle from the scene or names it in
+//! [`CheckOptions::ignore_obstacles`]. At a pick or place pose the held object rests on its
+//! support (the table or another obstacle) and its margin-grown volume overlaps the support's:
+//! [`CheckOptions::held_support`] skips exactly that one pair (held object vs its support); the
+//! arm and the gripper are still tested against the support. Motion code sets it only for the
+//! waypoints within the approach distance of the pick/place pose.
+
+use super::Joints;
+use super::gripper::Gripper;
+use super::model::RobotModel;
+use super::obstacles::{CollisionScene, HeldObject, Obstacle};
+use crate::geometry::{Pose, glam_adapter};
+use parry3d::bounding_volume::{Aabb, BoundingVolume};
+use parry3d::math::Pose3;
+use parry3d::query;
+use parry3d::shape::SharedShape;
+use rand::Rng;
+use std::fmt;
+
+/// Random configurations sampled when a model is built to find link pairs that always overlap.
+pub const SELF_COLLISION_SAMPLES: usize = 256;
+
+/// A part of the robot, of the held object or of the scene, as named in collision reports.
+#[derive(Clone, Debug, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum Body {
+    /// An arm link, by its URDF name.
+    Link(String),
+    /// A gripper part (`palm`, `left_pad`, ...).
+    Gripper(&'static str),
+    /// The held object, by its id.
+    Held(String),
+    /// A scene obstacle, by its id.
+    Obstacle(String),
+    /// The table.
+    Table,
+    /// The joint vector, the opening or a pose given to the check (when it is not finite).
+    Input,
+}
+
+impl fmt::Display for Body {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Body::Link(name) => f.write_str(name),
+            Body::Gripper(part) => write!(f, "gripper {part}"),
+            Body::Held(id) => write!(f, "held object {id}"),
+            Body::Obstacle(id) => write!(f, "obstacle {id}"),
+            Body::Table => f.write_str("table"),
+            Body::Input => f.write_str("input"),
+        }
+    }
+}
+
+/// Why two bodies are reported.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum Cause {
+    /// Their volumes (margins included) intersect.
+    Contact,
+    /// parry cannot test this pair of shapes; counted as a collision to stay safe.
+    Unsupported,
+    /// A joint value, the opening or a pose is NaN or infinite: nothing can be checked.
+    NotFinite,
+}
+
+/// A failed collision check: the first pair found in contact.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("{}", describe(.a, .b, .cause))]
+pub struct Collision {
+    /// The robot-side body (link, gripper part or held object).
+    pub a: Body,
+    /// What it meets (obstacle, table, another link or part).
+    pub b: Body,
+    /// Why.
+    pub cause: Cause,
+}
+
+fn describe(a: &Body, b: &Body, cause: &Cause) -> String {
+    match cause {
+        Cause::Contact => format!("{a} vs {b}"),
+        Cause::Unsupported => format!("{a} vs {b} (pair not supported by parry, counted as a collision)"),
+        Cause::NotFinite => format!("{a}: a joint value, the opening or a pose is not finite"),
+    }
+}
+
+/// Margins added to the robot's own shapes, m (obstacles carry their own, see
+/// `ObstacleSettings::margin`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CollisionSettings {
+    /// Added to every arm link primitive. Default 0 (the URDF shapes already enclose the links);
+    /// valid 0..=0.05.
+    pub link_margin: f64,
+    /// Added to every gripper part. Default 0; valid 0..=0.05.
+    pub gripper_margin: f64,
+    /// Seed of the sampled configurations that find always-overlapping link pairs. Default 0.
+    pub seed: u64,
+}
+
+impl Default for CollisionSettings {
+    fn default() -> Self {
+        CollisionSettings {
+            link_margin: 0.0,
+            gripper_margin: 0.0,
+            seed: 0,
+        }
+    }
+}
+
+/// What a held object may touch without it being a collision.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Support<'a> {
+    /// It rests on the table.
+    Table,
+    /// It rests on (or in) the obstacle with this id.
+    Obstacle(&'a str),
+}
+
+/// Per-check options of [`CollisionModel::check_with`].
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct CheckOptions<'a> {
+    /// Obstacles skipped entirely, by id (e.g. the held object's own cloud left in the scene).
+    pub ignore_obstacles: &'a [&'a str],
+    /// At a pick or place pose: the held object's contact with this support is allowed (only the
+    /// held-object-vs-support pair is skipped).
+    pub held_support: Option<Support<'a>>,
+}
+
+/// Who carries a piece.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Owner {
+    /// Index into `RobotModel::links`.
+    Link(usize),
+    /// Index into the gripper's parts.
+    Gripper(usize),
+}
+
+/// One convex shape (or compound) in its owner's frame.
+#[derive(Clone)]
+struct Piece {
+    owner: Owner,
+    shape_in_owner: Pose3,
+    shape: SharedShape,
+    /// For gripper parts: +1/−1 when it moves with the left/right finger (by ±opening/2 along the
+    /// TCP's y), 0 when fixed.
+    finger_sign: f32,
+}
+
+/// A piece placed in the world.
+#[derive(Clone, Copy)]
+struct Placed {
+    pose: Pose3,
+    aabb: Aabb,
+}
+
+/// The arm, gripper and self-collision pairs, ready for repeated checks.
+#[derive(Clone)]
+pub struct CollisionModel {
+    robot: RobotModel,
+    gripper: Gripper,
+    base_in_world: Pose,
+    settings: CollisionSettings,
+    gripper_names: Vec<&'static str>,
+    link_pieces: Vec<Piece>,
+    gripper_pieces: Vec<Piece>,
+    /// Links that are fixed to the base (not tested against the table).
+    on_base: Vec<bool>,
+    /// Index of the link that carries the gripper (the last link with shapes or the chain tip).
+    wrist_link: usize,
+    /// Self-collision pairs as (piece, piece) indices into `link_pieces ++ gripper_pieces`.
+    self_pairs: Vec<(usize, usize)>,
+    disabled: Vec<(Body, Body)>,
+}
+
+impl fmt::Debug for CollisionModel {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_struct("CollisionModel")
+            .field("robot", &self.robot.name)
+            .field("gripper", &self.gripper.name())
+            .field("base_in_world", &self.base_in_world)
+            .field("settings", &self.settings)
+            .field("link_pieces", &self.link_pieces.len())
+            .field("gripper_pieces", &self.gripper_pieces.len())
+            .field("self_pairs", &self.self_pairs.len())
+            .field("disabled", &self.disabled)
+            .finish()
+    }
+}
+
+/// The pose `shape_in_frame` as parry's pose and shape, margin applied.
+fn piece(owner: Owner, shape_in_owner: &Pose, primitive: &super::primitive::Primitive, margin: f64) -> Piece {
+    let (shape_in_owner, shape) = primitive.to_parry(shape_in_owner, margin);
+    Piece {
+        owner,
+        shape_in_owner,
+        shape,
+        finger_sign: 0.0,
+    }
+}
+
+fn intersects(a: &Placed, sa: &SharedShape, b: &Placed, sb: &SharedShape) -> Result<bool, Cause> {
+    if !a.aabb.intersects(&b.aabb) {
+        return Ok(false);
+    }
+    match query::intersection_test(&a.pose, sa.as_ref(), &b.pose, sb.as_ref()) {
+        Ok(r) if !r.intersecting => Ok(false),
+        // parry's GJK intersection test reports pairs up to about 1 mm apart as intersecting
+        // (seen for a cylinder and a capsule 0.93 mm apart); confirm with the distance query,
+        // which only runs for the rare pairs that are in contact or nearly so.
+        Ok(_) => match query::distance(&a.pose, sa.as_ref(), &b.pose, sb.as_ref()) {
+            Ok(d) => Ok(d.distance <= 0.0),
+            Err(_) => Err(Cause::Unsupported),
+        },
+        Err(_) => Err(Cause::Unsupported),
+    }
+}
+
+impl CollisionModel {
+    /// Builds the shapes of `robot`'s links and `gripper`'s parts, mounted at `base_in_world`
+    /// (the base frame in the world, e.g. `model::default_base_in_world()`), and finds the
+    /// always-overlapping self-collision pairs. Margins outside 0..=0.05 m are clamped.
+    pub fn new(robot: RobotModel, gripper: Gripper, base_in_world: Pose, settings: CollisionSettings) -> Self {
+        let settings = CollisionSettings {
+            link_margin: settings.link_margin.clamp(0.0, 0.05),
+            gripper_margin: settings.gripper_margin.clamp(0.0, 0.05),
+            ..settings
+        };
+        let mut link_pieces = Vec::new();
+        for (i, link) in robot.links.iter().enumerate() {
+            for (shape_in_link, primitive) in &link.shapes {
+                link_pieces.push(piece(Owner::Link(i), shape_in_link, primitive, settings.link_margin));
+            }
+        }
+        let on_base = robot.links.iter().map(|l| l.dh_frame == 0).collect();
+        let wrist_link = robot
+            .links
+            .iter()
+            .rposition(|l| !l.shapes.is_empty())
+            .unwrap_or(robot.links.len().saturating_sub(1));
+        let parts = gripper.shapes(0.0);
+        let gripper_names = parts.iter().map(|p| p.name).collect();
+        let gripper_pieces = parts
+            .iter()
+            .enumerate()
+            .map(|(k, p)| {
+                let mut pc = piece(Owner::Gripper(k), &p.part_in_tcp, &p.primitive, settings.gripper_margin);
+                pc.finger_sign = p.kind.side().map_or(0.0, |s| s.sign() as f32);
+                pc
+            })
+            .collect();
+        let mut model = CollisionModel {
+            robot,
+            gripper,
+            base_in_world,
+            settings,
+            gripper_names,
+            link_pieces,
+            gripper_pieces,
+            on_base,
+            wrist_link,
+            self_pairs: Vec::new(),
+            disabled: Vec::new(),
+        };
+        model.find_self_pairs();
+        model
+    }
+
+    /// The candidate self-collision pairs, minus those in contact at every sampled configuration.
+    fn find_self_pairs(&mut self) {
+        let all: Vec<Piece> = self.link_pieces.iter().chain(&self.gripper_pieces).cloned().collect();
+        let mut candidates = Vec::new();
+        for a in 0..all.len() {
+            for b in a + 1..all.len() {
+                let keep = match (all[a].owner, all[b].owner) {
+                    (Owner::Link(i), Owner::Link(j)) => i.abs_diff(j) > 1,
+                    (Owner::Link(i), Owner::Gripper(_)) => i < self.wrist_link,
+                    _ => false,
+                };
+                if keep {
+                    candidates.push((a, b));
+                }
+            }
+        }
+        let mut rng = crate::seed::rng(self.settings.seed, "robot::collision::self_pairs", 0);
+        let mut always = vec![true; candidates.len()];
+        let opening = self.gripper.stroke();
+        let mut placed = Vec::with_capacity(all.len());
+        for _ in 0..SELF_COLLISION_SAMPLES {
+            let q: Joints = std::array::from_fn(|_| rng.random_range(-std::f64::consts::PI..std::f64::consts::PI));
+            placed.clear();
+            self.place_links(&q, &mut placed);
+            let tcp = self.tcp_in_world_glam(&q);
+            self.place_gripper(&tcp, opening, &mut placed);
+            for (k, &(a, b)) in candidates.iter().enumerate() {
+                if always[k] && !intersects(&placed[a], &all[a].shape, &placed[b], &all[b].shape).unwrap_or(true) {
+                    always[k] = false;
+                }
+            }
+        }
+        let mut disabled_owners = Vec::new();
+        for (k, &(a, b)) in candidates.iter().enumerate() {
+            if always[k] {
+                let pair = (self.body_of(all[a].owner), self.body_of(all[b].owner));
+                if !disabled_owners.contains(&pair) {
+                    disabled_owners.push(pair);
+                }
+            } else {
+                self.self_pairs.push((a, b));
+            }
+        }
+        debug_assert!(
+            self.self_pairs
+                .iter()
+                .all(|&(a, b)| a < all.len() && b < all.len() && a < b)
+        );
+        self.disabled = disabled_owners;
+    }
+
+    /// The robot model.
+    pub fn robot(&self) -> &RobotModel {
+        &self.robot
+    }
+
+    /// The gripper.
+    pub fn gripper(&self) -> &Gripper {
+        &self.gripper
+    }
+
+    /// The base frame in the world.
+    pub fn base_in_world(&self) -> Pose {
+        self.base_in_world
+    }
+
+    /// The settings in use (margins after clamping).
+    pub fn settings(&self) -> &CollisionSettings {
+        &self.settings
+    }
+
+    /// Self-collision pairs that are never tested, because they overlap in every sampled
+    /// configuration (by construction of the link shapes).
+    pub fn disabled_pairs(&self) -> &[(Body, Body)] {
+        &self.disabled
+    }
+
+    /// Number of self-collision piece pairs tested per check.
+    pub fn self_pair_count(&self) -> usize {
+        self.self_pairs.len()
+    }
+
+    /// The TCP pose in the world at `q`: `base_in_world * flange_in_base(q) * tcp_in_flange`.
+    pub fn tcp_in_world(&self, q: &Joints) -> Pose {
+        self.base_in_world * self.robot.flange_in_base(q) * self.gripper.tcp_in_flange()
+    }
+
+    fn tcp_in_world_glam(&self, q: &Joints) -> Pose3 {
+        glam_adapter::to_glam_pose(&self.tcp_in_world(q))
+    }
+
+    fn body_of(&self, owner: Owner) -> Body {
+        match owner {
+            Owner::Link(i) => Body::Link(self.robot.links[i].name.clone()),
+            Owner::Gripper(k) => Body::Gripper(self.gripper_names[k]),
+        }
+    }
+
+    /// Appends the world placement of every link piece, in `link_pieces` order.
+    fn place_links(&self, q: &Joints, out: &mut Vec<Placed>) {
+        let frames = self.robot.kinematics.frames_in_base(q);
+        let links_in_world: Vec<Pose3> = self
+            .robot
+            .links
+            .iter()
+            .map(|l| {
+                let link_in_world = self.base_in_world * frames[l.dh_frame.min(frames.len() - 1)] * l.link_in_dh_frame;
+                glam_adapter::to_glam_pose(&link_in_world)
+            })
+            .collect();
+        for p in &self.link_pieces {
+            let Owner::Link(i) = p.owner else { continue };
+            let pose = links_in_world[i] * p.shape_in_owner;
+            out.push(Placed {
+                pose,
+                aabb: p.shape.compute_aabb(&pose),
+            });
+        }
+    }
+
+    /// Appends the world placement of every gripper part at `opening`, in `gripper_pieces` order.
+    fn place_gripper(&self, tcp_in_world: &Pose3, opening: f64, out: &mut Vec<Placed>) {
+        let half = (self.gripper.clamp_opening(opening) / 2.0) as f32;
+        for p in &self.gripper_pieces {
+            let mut part_in_tcp = p.shape_in_owner;
+            part_in_tcp.translation.y += p.finger_sign * half;
+            let pose = *tcp_in_world * part_in_tcp;
+            out.push(Placed {
+                pose,
+                aabb: p.shape.compute_aabb(&pose),
+            });
+        }
+    }
+
+    /// Tests one placed piece against the table and the scene's obstacles.
+    fn against_scene(
+        &self,
+        placed: &Placed,
+        shape: &SharedShape,
+        test_table: bool,
+        scene: &CollisionScene,
+        skip: impl Fn(&Obstacle) -> bool,
+        a: impl Fn() -> Body,
+    ) -> Result<(), Collision> {
+        if test_table && (placed.aabb.mins.z as f64) < scene.table_limit() {
+            return Err(Collision {
+                a: a(),
+                b: Body::Table,
+                cause: Cause::Contact,
+            });
+        }
+        for o in &scene.obstacles {
+            if skip(o) {
+                continue;
+            }
+            let target = Placed {
+                pose: Pose3::IDENTITY,
+                aabb: *o.local_aabb(),
+            };
+            match intersects(placed, shape, &target, o.shape()) {
+                Ok(false) => {}
+                Ok(true) => {
+                    return Err(Collision {
+                        a: a(),
+                        b: Body::Obstacle(o.id().to_string()),
+                        cause: Cause::Contact,
+                    });
+                }
+                Err(cause) => {
+                    return Err(Collision {
+                        a: a(),
+                        b: Body::Obstacle(o.id().to_string()),
+                        cause,
+                    });
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Checks the arm at `q` (radians), the gripper at `opening` (m between the pads, clamped to
+    /// the stroke) and the `held` object against the scene and themselves; `Err` names the first
+    /// pair found in contact. Same as [`CollisionModel::check_with`] with default options.
+    pub fn check(
+        &self,
+        q: &Joints,
+        opening: f64,
+        held: Option<&HeldObject>,
+        scene: &CollisionScene,
+    ) -> Result<(), Collision> {
+        self.check_with(q, opening, held, scene, &CheckOptions::default())
+    }
+
+    /// [`CollisionModel::check`] with options: obstacles to ignore and the held object's support
+    /// (see the module doc).
+    pub fn check_with(
+        &self,
+        q: &Joints,
+        opening: f64,
+        held: Option<&HeldObject>,
+        scene: &CollisionScene,
+        options: &CheckOptions,
+    ) -> Result<(), Collision> {
+        let not_finite = || Collision {
+            a: Body::Input,
+            b: Body::Input,
+            cause: Cause::NotFinite,
+        };
+        if !q.iter().all(|v| v.is_finite()) || !opening.is_finite() {
+            return Err(not_finite());
+        }
+        let held_id = held.map_or("", |h| h.id());
+        let ignored = |o: &Obstacle| options.ignore_obstacles.contains(&o.id());
+        let mut placed = Vec::with_capacity(self.link_pieces.len() + self.gripper_pieces.len() + 1);
+        self.place_links(q, &mut placed);
+        let tcp_in_world = self.tcp_in_world(q);
+        let tcp = glam_adapter::to_glam_pose(&tcp_in_world);
+        self.place_gripper(&tcp, opening, &mut placed);
+        let all = || self.link_pieces.iter().chain(&self.gripper_pieces);
+        // Robot vs table and obstacles.
+        for (p, pl) in all().zip(&placed) {
+            let test_table = match p.owner {
+                Owner::Link(i) => !self.on_base[i],
+                _ => true,
+            };
+            self.against_scene(pl, &p.shape, test_table, scene, ignored, || self.body_of(p.owner))?;
+        }
+        // Held object vs table, obstacles and links.
+        if let Some(h) = held {
+            let object_in_world = tcp_in_world * h.object_in_tcp();
+            if !object_in_world.translation.vector.iter().all(|v| v.is_finite()) {
+                return Err(not_finite());
+            }
+            let pose = glam_adapter::to_glam_pose(&object_in_world);
+            let shape = h.volume().shape();
+            let pl = Placed {
+                pose,
+                aabb: shape.compute_aabb(&pose),
+            };
+            let on_table = options.held_support == Some(Support::Table);
+            let skip = |o: &Obstacle| ignored(o) || options.held_support == Some(Support::Obstacle(o.id()));
+            self.against_scene(&pl, shape, !on_table, scene, skip, || Body::Held(held_id.to_string()))?;
+            for (p, lp) in self.link_pieces.iter().zip(&placed) {
+                match intersects(&pl, shape, lp, &p.shape) {
+                    Ok(false) => {}
+                    Ok(true) => {
+                        return Err(Collision {
+                            a: Body::Held(held_id.to_string()),
+                            b: self.body_of(p.owner),
+                            cause: Cause::Contact,
+                        });
+                    }
+                    Err(cause) => {
+                        return Err(Collision {
+                            a: Body::Held(held_id.to_string()),
+                            b: self.body_of(p.owner),
+                            cause,
+                        });
+                    }
+                }
+            }
+        }
+        // Self-collision.
+        let pieces: Vec<&Piece> = all().collect();
+        for &(a, b) in &self.self_pairs {
+            let hit = intersects(&placed[a], &pieces[a].shape, &placed[b], &pieces[b].shape);
+            let cause = match hit {
+                Ok(false) => continue,
+                Ok(true) => Cause::Contact,
+                Err(c) => c,
+            };
+            return Err(Collision {
+                a: self.body_of(pieces[b].owner),
+                b: self.body_of(pieces[a].owner),
+                cause,
+            });
+        }
+        Ok(())
+    }
+
+    /// The gripper alone, with its TCP at `tcp_in_world` and the pads `opening` apart (m, clamped
+    /// to the stroke), against the table and every obstacle except the one named `ignore` (the
+    /// grasped object, whose cloud the pads touch). `None` when free.
+    pub fn gripper_collision(
+        &self,
+        tcp_in_world: &Pose,
+        opening: f64,
+        scene: &CollisionScene,
+        ignore: Option<&str>,
+    ) -> Option<Collision> {
+        let finite = tcp_in_world.translation.vector.iter().all(|v| v.is_finite())
+            && tcp_in_world.rotation.coords.iter().all(|v| v.is_finite())
+            && !opening.is_infinite();
+        if !finite {
+            return Some(Collision {
+                a: Body::Input,
+                b: Body::Input,
+                cause: Cause::NotFinite,
+            });
+        }
+        let tcp = glam_adapter::to_glam_pose(tcp_in_world);
+        let half = (self.gripper.clamp_opening(opening) / 2.0) as f32;
+        let skip = |o: &Obstacle| Some(o.id()) == ignore;
+        for (k, p) in self.gripper_pieces.iter().enumerate() {
+            let mut part_in_tcp = p.shape_in_owner;
+            part_in_tcp.translation.y += p.finger_sign * half;
+            let pose = tcp * part_in_tcp;
+            let placed = Placed {
+                pose,
+                aabb: p.shape.compute_aabb(&pose),
+            };
+            if let Err(c) = self.against_scene(&placed, &p.shape, true, scene, skip, || {
+                Body::Gripper(self.gripper_names[k])
+            }) {
+                return Some(c);
+            }
+        }
+        None
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::{Frame, PointCloud};
+    use crate::robot::model::default_base_in_world;
+    use crate::robot::obstacles::ObstacleSettings;
+    use nalgebra::{Point3, Vector3};
+
+    fn model() -> CollisionModel {
+        CollisionModel::new(
+            RobotModel::ur5(),
+            Gripper::robotiq_2f85(),
+            default_base_in_world(),
+            CollisionSettings::default(),
+        )
+    }
+
+    /// A block of points (a filled box) in the world, as a partial cloud would show it.
+    fn block(centre: [f32; 3], half: [f32; 3]) -> PointCloud {
+        let mut pts = Vec::new();
+        for i in 0..=6 {
+            for j in 0..=6 {
+                for k in 0..=6 {
+                    let t = |n: usize, h: f32| -h + 2.0 * h * n as f32 / 6.0;
+                    pts.push(Point3::new(
+                        centre[0] + t(i, half[0]),
+                        centre[1] + t(j, half[1]),
+                        centre[2] + t(k, half[2]),
+                    ));
+                }
+            }
+        }
+        PointCloud::new(Frame::world(), pts)
+    }
+
+    /// A joint vector holding the TCP pointing straight down 0.26 m over the table, at
+    /// (−0.10, 0.11) in the world (the base turned to face the scene).
+    const Q_DOWN: Joints = [
+        std::f64::consts::PI,
+        -1.9,
+        1.9,
+        -std::f64::consts::FRAC_PI_2,
+        -std::f64::consts::FRAC_PI_2,
+        0.0,
+    ];
+
+    #[test]
+    fn a_free_configuration_passes_and_obstacles_are_named() {
+        let m = model();
+        let tcp = m.tcp_in_world(&Q_DOWN);
+        let scene = CollisionScene::default();
+        assert_eq!(m.check(&Q_DOWN, 0.085, None, &scene), Ok(()), "tcp at {tcp:?}");
+        assert!((tcp.rotation * Vector3::z() + Vector3::z()).norm() < 1e-6, "{tcp:?}");
+        // A 2 cm block 3 cm under the TCP fits between the open pads but not the closed ones.
+        let t = tcp.translation.vector;
+        let under = block([t.x as f32, t.y as f32, (t.z - 0.03) as f32], [0.01, 0.01, 0.01]);
+        let scene = CollisionScene::new(vec![
+            Obstacle::from_cloud(
+                "mug",
+                &under,
+                &ObstacleSettings {
+                    support_plane_z: None,
+                    ..ObstacleSettings::default()
+                },
+            )
+            .expect("valid"),
+        ]);
+        assert_eq!(m.check(&Q_DOWN, 0.085, None, &scene), Ok(()));
+        let err = m.check(&Q_DOWN, 0.0, None, &scene).unwrap_err();
+        assert_eq!(err.b, Body::Obstacle("mug".into()));
+        assert!(err.to_string().ends_with("vs obstacle mug"), "{err}");
+        // Ignoring it passes.
+        let opts = CheckOptions {
+            ignore_obstacles: &["mug"],
+            ..CheckOptions::default()
+        };
+        assert_eq!(m.check_with(&Q_DOWN, 0.0, None, &scene, &opts), Ok(()));
+    }
+
+    #[test]
+    fn the_table_stops_the_arm_but_not_the_base_standing_on_it() {
+        let m = model();
+        let mut scene = CollisionScene::default();
+        // q = 0 stretches the arm along the base's −x with the wrist hanging to z ≈ 0: it hits.
+        let err = m.check(&[0.0; 6], 0.0, None, &scene).unwrap_err();
+        assert_eq!(err.b, Body::Table);
+        // TCP pointing down at z = 0.045 (pad tips at 0.026): free over a table raised to
+        // 0.015 m, although the base link reaches 0.086 m (it stands on the table).
+        let (pi, half_pi) = (std::f64::consts::PI, std::f64::consts::FRAC_PI_2);
+        let low = [pi, -1.3, 1.9, half_pi - pi + 1.3 - 1.9, -half_pi, 0.0];
+        assert!((m.tcp_in_world(&low).translation.z - 0.0449).abs() < 1e-3);
+        scene.table_height = 0.015;
+        assert_eq!(m.check(&low, 0.0, None, &scene), Ok(()));
+        // 6 cm lower the fingers go through the table.
+        let through = [pi, -1.5, 2.3, half_pi - pi + 1.5 - 2.3, -half_pi, 0.0];
+        scene.table_height = 0.0;
+        let err = m.check(&through, 0.0, None, &scene).unwrap_err();
+        assert_eq!(err.b, Body::Table);
+        assert!(matches!(err.a, Body::Gripper(_)), "{err}");
+    }
+
+    #[test]
+    fn folding_the_arm_onto_itself_is_a_self_collision() {
+        let m = model();
+        // Elbow folded fully back (forearm onto the upper arm).
+        let q = [0.0, -1.0, 3.1, 0.0, 0.0, 0.0];
+        let err = m.check(&q, 0.0, None, &CollisionScene::default()).unwrap_err();
+        assert!(
+            matches!((&err.a, &err.b), (Body::Link(_) | Body::Gripper(_), Body::Link(_))),
+            "{err}"
+        );
+        assert!(m.self_pair_count() > 0);
+        // Adjacent links never appear in the disabled list (they are not candidates).
+        for (a, b) in m.disabled_pairs() {
+            assert_ne!(a, b);
+        }
+    }
+
+    #[test]
+    fn a_near_miss_is_not_a_collision() {
+        // The upper arm's capsule passes 0.93 mm from the base cylinder here; parry's GJK
+        // intersection test alone called it a contact (found on a motion helper's approach path).
+        let m = model();
+        let a = [
+            2.7284668917124524,
+            -1.48766619178852,
+            1.840081774418875,
+            -1.9232119094252518,
+        ];
+        let b = [
+            2.7284668917124524,
+            -1.3705974868783661,
+            1.9920374305471982,
+            -2.192236270463729,
+        ];
+        let mut q = [0.0, 0.0, 0.0, 0.0, -std::f64::consts::FRAC_PI_2, -1.9839220886722375];
+        for (qj, (aj, bj)) in q.iter_mut().zip(a.iter().zip(&b)) {
+            *qj = aj + 0.3 * (bj - aj);
+        }
+        assert_eq!(m.check(&q, 0.06, None, &CollisionScene::default()), Ok(()));
+    }
+
+    #[test]
+    fn gripper_check_ignores_the_grasped_object_only() {
+        let m = model();
+        // TCP pointing down (z = −world z) at 5 cm over the table, around a 4 cm block.
+        let tcp_in_world = Pose::from_parts(
+            nalgebra::Translation3::new(0.0, 0.0, 0.05),
+            nalgebra::UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI),
+        );
+        let settings = ObstacleSettings::default();
+        let object =
+            Obstacle::from_cloud("cup", &block([0.0, 0.0, 0.03], [0.01, 0.01, 0.03]), &settings).expect("valid");
+        let neighbour =
+            Obstacle::from_cloud("box", &block([0.0, 0.2, 0.03], [0.05, 0.05, 0.03]), &settings).expect("valid");
+        let scene = CollisionScene::new(vec![object, neighbour]);
+        // Open, the pads clear the 4 cm wide (margin included) cup; closed, they hit it.
+        assert_eq!(m.gripper_collision(&tcp_in_world, 0.085, &scene, None), None);
+        let c = m
+            .gripper_collision(&tcp_in_world, 0.02, &scene, None)
+            .expect("pads touch the cup");
+        assert_eq!(c.b, Body::Obstacle("cup".into()));
+        assert_eq!(m.gripper_collision(&tcp_in_world, 0.02, &scene, Some("cup")), None);
+        // Lowered into the table they hit it.
+        let low = tcp_in_world * Pose::translation(0.0, 0.0, 0.04);
+        let c = m.gripper_collision(&low, 0.085, &scene, Some("cup")).expect("table");
+        assert_eq!(c.b, Body::Table);
+        // Moved onto the neighbour it hits it.
+        let over_box = Pose::translation(0.0, 0.2, 0.0) * tcp_in_world;
+        let c = m.gripper_collision(&over_box, 0.085, &scene, Some("cup")).expect("box");
+        assert_eq!(c.b, Body::Obstacle("box".into()));
+        let nan = Pose::translation(f64::NAN, 0.0, 0.0);
+        assert_eq!(
+            m.gripper_collision(&nan, 0.0, &scene, None).map(|c| c.cause),
+            Some(Cause::NotFinite)
+        );
+    }
+
+    #[test]
+    fn held_object_support_contact_is_allowed_only_when_asked() {
+        let m = model();
+        let tcp = m.tcp_in_world(&Q_DOWN);
+        // A 6 cm tall object held with the TCP at its middle; its bottom 1 cm above a box top.
+        let t = tcp.translation.vector;
+        let settings = ObstacleSettings::default();
+        let support_top = t.z - 0.04;
+        let support = block(
+            [t.x as f32, t.y as f32, (support_top / 2.0) as f32],
+            [0.05, 0.05, (support_top / 2.0) as f32],
+        );
+        let scene = CollisionScene::new(vec![Obstacle::from_cloud("box", &support, &settings).expect("valid")]);
+        let object_in_tcp = Pose::identity();
+        let cloud_in_object = PointCloud::new(
+            Frame::named("object"),
+            block([0.0, 0.0, 0.0], [0.015, 0.015, 0.03]).points,
+        );
+        let held = HeldObject::from_cloud("bottle", &cloud_in_object, object_in_tcp, &settings).expect("valid");
+        let err = m.check(&Q_DOWN, 0.03, Some(&held), &scene).unwrap_err();
+        assert_eq!(
+            (err.a.clone(), err.b.clone()),
+            (Body::Held("bottle".into()), Body::Obstacle("box".into()))
+        );
+        let opts = CheckOptions {
+            held_support: Some(Support::Obstacle("box")),
+            ..CheckOptions::default()
+        };
+        assert_eq!(m.check_with(&Q_DOWN, 0.03, Some(&held), &scene, &opts), Ok(()));
+        let nan = [f64::NAN; 6];
+        assert_eq!(
+            m.check(&nan, 0.0, None, &scene).map_err(|c| c.cause),
+            Err(Cause::NotFinite)
+        );
+    }
+}
