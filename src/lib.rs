@@ -30,6 +30,7 @@ pub mod config_error;
 pub mod dataset;
 pub mod eval;
 pub mod geometry;
+pub mod grasp;
 pub mod placement;
 pub mod robot;
 pub mod seed;

@@ -31,6 +31,8 @@ pub struct EvalArgs {
 enum EvalCommand {
     /// Placement methods on a dataset's pairs: accuracy, diversity and coverage per category.
     Placement(PlacementArgs),
+    /// Synthesised grasps on rendered partial clouds, executed and lifted in physics.
+    Grasps(super::grasps::EvalGraspsArgs),
 }
 
 /// The method names `--methods` accepts (`jiang+heuristic` is another name of `heuristic`).
@@ -88,6 +90,7 @@ struct PlacementArgs {
 pub fn run(args: EvalArgs) -> anyhow::Result<()> {
     match args.what {
         EvalCommand::Placement(a) => run_placement(a),
+        EvalCommand::Grasps(a) => super::grasps::run_eval(a),
     }
 }
 

@@ -7,7 +7,9 @@
 mod dataset;
 mod demo;
 mod eval;
+mod grasps;
 mod judge;
+mod motion;
 mod place;
 mod render;
 mod shapes;
@@ -41,6 +43,10 @@ enum Command {
     Place(place::PlaceArgs),
     /// Evaluate placement methods on a held-out dataset (the paper's Tables 1–2).
     Eval(eval::EvalArgs),
+    /// Synthesise grasps on an object's partial cloud in a scene.
+    Grasps(grasps::GraspsArgs),
+    /// Plan a collision-free timed joint motion to a TCP pose in a scene, for inspection.
+    Motion(motion::MotionArgs),
     /// Train the classical baselines' models (the Jiang et al. SVM).
     Train(train::TrainArgs),
 }
@@ -71,6 +77,8 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Dataset(cmd) => dataset::run(cmd),
         Command::Place(args) => place::run(args),
         Command::Eval(args) => eval::run(args),
+        Command::Grasps(args) => grasps::run(args),
+        Command::Motion(args) => motion::run(args),
         Command::Train(args) => train::run(args),
     }
 }

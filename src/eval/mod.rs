@@ -12,6 +12,7 @@
 //! [`evaluate`], [`metrics::PairOutcome`], [`data::Dataset`].
 
 pub mod data;
+pub mod grasp;
 pub mod metrics;
 pub mod protocol;
 pub mod report;

@@ -1,0 +1,459 @@
+//! Antipodal contact pairs on a partial cloud and the approach directions about their contact
+//! line.
+//!
+//! **Owns:** the prepared cloud (down-sampled points, unoriented normals, kd-tree), the
+//! friction-cone test, the pair quality and the order of approach directions. **Must not touch:**
+//! collision and reachability (see [`super::validity`]), physics, files.
+//!
+//! **Main types:** [`PreparedCloud`], [`ContactPair`]; functions [`contact_pairs`],
+//! [`approach_directions`].
+//!
+//! Normals of a fused partial cloud cannot be oriented reliably (several viewpoints, concave
+//! objects), so the test treats them as unoriented lines: a pair `(p, q)` is antipodal when the
+//! line through `p` and `q` lies within the friction cone `atan(μ)` of both normals' lines. The
+//! own-cloud collision test of the fingers (in [`super::validity`]) then rejects the pairs that
+//! no finger could reach from outside (for example two inner faces of one wall).
+
+use super::{GraspError, GraspSettings, MIN_CLOUD_POINTS};
+use crate::geometry::{PointCloud, PointIndex, estimate_normals, farthest_point_sample, voxel_downsample};
+use nalgebra::{Point3, Vector3};
+use std::collections::HashSet;
+
+/// Weights of the pair quality (they sum to 1): antipodality, centrality, support, width.
+const W_ANTIPODAL: f64 = 0.45;
+const W_CENTRAL: f64 = 0.30;
+const W_SUPPORT: f64 = 0.15;
+const W_WIDTH: f64 = 0.10;
+/// Support points (within `support_radius`) at which a contact counts as fully supported.
+const FULL_SUPPORT: usize = 6;
+
+/// A cloud ready for pair search: the voxel-averaged points, at most `max_points` of them
+/// (farthest-point sampled), one unit (unoriented) normal per point, the anchors (at most
+/// `anchors` farthest-point-sampled indices), a kd-tree, the centroid and the largest distance of
+/// a point from it.
+pub struct PreparedCloud {
+    /// Indices of the anchor points, increasing.
+    pub anchors: Vec<usize>,
+    /// The points, object frame, m.
+    pub points: Vec<Point3<f32>>,
+    /// Unit normals, one per point (sign meaningless).
+    pub normals: Vec<Vector3<f32>>,
+    /// Number of points within `support_radius` of each point (itself included).
+    pub support: Vec<usize>,
+    /// kd-tree over `points`.
+    pub index: PointIndex,
+    /// Centroid of the points, m.
+    pub centroid: Point3<f64>,
+    /// Largest distance of a point from the centroid, m (> 0).
+    pub radius: f64,
+}
+
+impl PreparedCloud {
+    /// Averages `cloud` (any frame; the result is in the same frame) over voxels of
+    /// `settings.voxel`, down-samples it to `settings.max_points` by farthest-point sampling,
+    /// estimates normals (those of the cloud are kept when it has one per point and no voxel
+    /// filter applies), picks the anchors and counts each point's support. Fails on fewer than [`MIN_CLOUD_POINTS`] points or a
+    /// non-finite coordinate.
+    pub fn new(cloud: &PointCloud, settings: &GraspSettings) -> Result<PreparedCloud, GraspError> {
+        settings.validate()?;
+        if cloud.len() < MIN_CLOUD_POINTS {
+            return Err(GraspError::TooFewPoints {
+                points: cloud.len(),
+                expected: MIN_CLOUD_POINTS,
+            });
+        }
+        if let Some(index) = cloud
+            .points
+            .iter()
+            .position(|p| !p.coords.iter().all(|v| v.is_finite()))
+        {
+            let p = cloud.points[index];
+            return Err(GraspError::NonFinitePoint {
+                index,
+                value: [p.x, p.y, p.z],
+            });
+        }
+        let voxelled;
+        let source = if settings.voxel > 0.0 {
+            let points = voxel_downsample(&cloud.points, settings.voxel as f32);
+            voxelled = PointCloud::new(cloud.frame.clone(), points);
+            &voxelled
+        } else {
+            cloud
+        };
+        if source.len() < MIN_CLOUD_POINTS {
+            return Err(GraspError::TooFewPoints {
+                points: source.len(),
+                expected: MIN_CLOUD_POINTS,
+            });
+        }
+        let picked = if source.len() > settings.max_points {
+            let mut idx = farthest_point_sample(&source.points, settings.max_points);
+            idx.sort_unstable();
+            idx
+        } else {
+            (0..source.len()).collect()
+        };
+        let mut sub = source.select(&picked);
+        let has_normals = sub
+            .normals
+            .as_ref()
+            .is_some_and(|n| n.len() == sub.len() && n.iter().all(|v| v.iter().all(|c| c.is_finite())));
+        if !has_normals {
+            // Orientation is ignored (unoriented test), any viewpoint does.
+            let centroid = sub.centroid().unwrap_or_else(Point3::origin);
+            estimate_normals(&mut sub, settings.normal_neighbours, &(centroid + Vector3::z()));
+        }
+        let normals: Vec<Vector3<f32>> = sub
+            .normals
+            .take()
+            .unwrap_or_default()
+            .into_iter()
+            .map(|n| n.try_normalize(1e-12).unwrap_or(Vector3::z()))
+            .collect();
+        let index = PointIndex::new(&sub.points);
+        let r = settings.support_radius as f32;
+        let support = sub.points.iter().map(|p| index.within(p, r).len()).collect();
+        let n = sub.len() as f64;
+        let centroid = Point3::from(
+            sub.points
+                .iter()
+                .fold(Vector3::<f64>::zeros(), |s, p| s + p.coords.cast::<f64>())
+                / n,
+        );
+        let radius = sub
+            .points
+            .iter()
+            .map(|p| (p.cast::<f64>() - centroid).norm())
+            .fold(0.0, f64::max)
+            .max(1e-6);
+        let anchors = if sub.len() > settings.anchors {
+            let mut idx = farthest_point_sample(&sub.points, settings.anchors);
+            idx.sort_unstable();
+            idx.dedup();
+            idx
+        } else {
+            (0..sub.len()).collect()
+        };
+        Ok(PreparedCloud {
+            anchors,
+            points: sub.points,
+            normals,
+            support,
+            index,
+            centroid,
+            radius,
+        })
+    }
+
+    /// Number of points.
+    pub fn len(&self) -> usize {
+        self.points.len()
+    }
+
+    /// Whether there are no points.
+    pub fn is_empty(&self) -> bool {
+        self.points.is_empty()
+    }
+
+    /// Point `i` in double precision.
+    pub fn point(&self, i: usize) -> Point3<f64> {
+        self.points[i].cast::<f64>()
+    }
+}
+
+/// Two cloud points that pass the friction-cone test, in the cloud's frame.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ContactPair {
+    /// Index of the first contact in the prepared cloud.
+    pub i: usize,
+    /// Index of the second contact.
+    pub j: usize,
+    /// First contact, m.
+    pub p: Point3<f64>,
+    /// Second contact, m.
+    pub q: Point3<f64>,
+    /// The larger of the two angles between a normal's line and the contact line, rad
+    /// (≤ `atan(μ)`).
+    pub angle: f64,
+    /// The pair quality in [0, 1] (see [`contact_pairs`]).
+    pub quality: f64,
+}
+
+impl ContactPair {
+    /// Distance between the contacts, m.
+    pub fn width(&self) -> f64 {
+        (self.q - self.p).norm()
+    }
+}
+
+/// The antipodal pairs of `cloud`, best first, at most `settings.max_pairs`.
+///
+/// A pair qualifies when its width lies in `[min_width, max_width]` (`max_width` is the widest
+/// contact distance the gripper can take with its clearance: stroke − 2 · clearance) and the
+/// contact line is within `atan(μ)` of both (unoriented) normals. Every anchor is paired with its
+/// best partner among all kept points, and of pairs whose midpoints fall in the same cell of edge
+/// `2 · support_radius` only the best, so the list spreads over the object.
+///
+/// Quality = 0.45 · antipodality + 0.30 · centrality + 0.15 · support + 0.10 · width margin, where
+/// antipodality = 1 − angle / atan(μ); centrality = 1 − (τ∥ + τ⊥ / 2) / radius, where τ is
+/// gravity's torque about the midpoint per unit weight with the cloud's centroid standing for the
+/// centre of mass (`(centroid − midpoint) × down`, `down` the world's −z in the cloud's frame), τ∥
+/// its part about the closing line (resisted by friction alone) and τ⊥ the rest (resisted by the
+/// pads' faces); support = min(1, n / 6) with n the fewer
+/// cloud points within `support_radius` of either contact (isolated noisy points score low); width
+/// margin = 1 − width / max_width.
+pub fn contact_pairs(
+    cloud: &PreparedCloud,
+    max_width: f64,
+    down: &Vector3<f64>,
+    settings: &GraspSettings,
+) -> Vec<ContactPair> {
+    let cone = settings.cone_half_angle();
+    let cos_cone = cone.cos() as f32;
+    let min_w = settings.min_width as f32;
+    let max_w = max_width as f32;
+    if max_w <= min_w || cloud.is_empty() {
+        return Vec::new();
+    }
+    let mut best: Vec<Option<ContactPair>> = vec![None; cloud.anchors.len()];
+    for (slot, &i) in best.iter_mut().zip(&cloud.anchors) {
+        let (pi, ni) = (&cloud.points[i], &cloud.normals[i]);
+        for j in cloud.index.within(pi, max_w) {
+            if j == i {
+                continue;
+            }
+            let d = cloud.points[j] - pi;
+            let w = d.norm();
+            if w < min_w || w > max_w {
+                continue;
+            }
+            let u = d / w;
+            let ci = ni.dot(&u).abs();
+            let cj = cloud.normals[j].dot(&u).abs();
+            if ci < cos_cone || cj < cos_cone {
+                continue;
+            }
+            let angle = (ci.min(cj).min(1.0) as f64).acos();
+            let (a, b) = if i < j { (i, j) } else { (j, i) };
+            let pair = score(cloud, a, b, angle, cone, max_width, down);
+            if slot.is_none_or(|best| pair.quality > best.quality) {
+                *slot = Some(pair);
+            }
+        }
+    }
+    let mut pairs: Vec<ContactPair> = best.into_iter().flatten().collect();
+    pairs.sort_by(|a, b| b.quality.total_cmp(&a.quality).then((a.i, a.j).cmp(&(b.i, b.j))));
+    pairs.dedup_by(|a, b| (a.i, a.j) == (b.i, b.j));
+    // `dedup_by` removes only neighbours; equal pairs have equal quality and sort together.
+    let cell = 2.0 * settings.support_radius;
+    let mut seen = HashSet::new();
+    pairs.retain(|pair| {
+        let m = nalgebra::center(&pair.p, &pair.q);
+        let key = (
+            (m.x / cell).floor() as i64,
+            (m.y / cell).floor() as i64,
+            (m.z / cell).floor() as i64,
+        );
+        seen.insert(key)
+    });
+    pairs.truncate(settings.max_pairs);
+    pairs
+}
+
+fn score(
+    cloud: &PreparedCloud,
+    i: usize,
+    j: usize,
+    angle: f64,
+    cone: f64,
+    max_width: f64,
+    down: &Vector3<f64>,
+) -> ContactPair {
+    let p = cloud.point(i);
+    let q = cloud.point(j);
+    let antipodal = (1.0 - angle / cone).clamp(0.0, 1.0);
+    let mid = nalgebra::center(&p, &q);
+    // Gravity's torque about the grasp per unit weight, if the centroid were the centre of mass:
+    // the part about the closing line only friction resists (torsion), the rest the pads' faces.
+    let torque = (cloud.centroid - mid).cross(down);
+    let u = (q - p).try_normalize(1e-12).unwrap_or_else(Vector3::y);
+    let torsion = torque.dot(&u).abs();
+    let rest = (torque.norm_squared() - torsion * torsion).max(0.0).sqrt();
+    let central = (1.0 - (torsion + 0.5 * rest) / cloud.radius).clamp(0.0, 1.0);
+    let support = (cloud.support[i].min(cloud.support[j]) as f64 / FULL_SUPPORT as f64).min(1.0);
+    let margin = (1.0 - (q - p).norm() / max_width).clamp(0.0, 1.0);
+    let quality = W_ANTIPODAL * antipodal + W_CENTRAL * central + W_SUPPORT * support + W_WIDTH * margin;
+    ContactPair {
+        i,
+        j,
+        p,
+        q,
+        angle,
+        quality,
+    }
+}
+
+/// The `n` approach directions evenly spaced (2π/n apart) in the plane perpendicular to the
+/// contact line `q − p`, each with its cosine to `preferred` (a unit direction in the same frame,
+/// usually the world's −z so the hand comes from above), ordered from the one closest to
+/// `preferred` outwards (0, +1, −1, +2, −2, … steps). When `preferred` is parallel to the line,
+/// the first direction is an arbitrary perpendicular. Returns nothing for coincident contacts.
+pub fn approach_directions(
+    p: &Point3<f64>,
+    q: &Point3<f64>,
+    preferred: &Vector3<f64>,
+    n: usize,
+) -> Vec<(Vector3<f64>, f64)> {
+    let Some(u) = (q - p).try_normalize(1e-12) else {
+        return Vec::new();
+    };
+    let along = preferred - u * preferred.dot(&u);
+    let a0 = along.try_normalize(1e-9).unwrap_or_else(|| {
+        let helper = if u.x.abs() < 0.9 { Vector3::x() } else { Vector3::y() };
+        u.cross(&helper).normalize()
+    });
+    let b = u.cross(&a0);
+    let mut order = Vec::with_capacity(n);
+    order.push(0usize);
+    for s in 1..=n / 2 {
+        order.push(s);
+        if n - s != s {
+            order.push(n - s);
+        }
+    }
+    order
+        .into_iter()
+        .map(|k| {
+            let t = std::f64::consts::TAU * k as f64 / n as f64;
+            let d = a0 * t.cos() + b * t.sin();
+            (d, d.dot(preferred))
+        })
+        .collect()
+}
+
+#[cfg(test)]
+pub(crate) mod tests {
+    use super::*;
+    use crate::geometry::Frame;
+
+    /// Points on the faces of an axis-aligned box of half extents `h`, spacing `s`.
+    pub(crate) fn box_cloud(h: [f32; 3], s: f32) -> PointCloud {
+        let mut pts = Vec::new();
+        let steps = |e: f32| ((2.0 * e / s).round() as i32).max(1);
+        for axis in 0..3 {
+            let (a, b) = ((axis + 1) % 3, (axis + 2) % 3);
+            for sign in [-1.0f32, 1.0] {
+                for i in 0..=steps(h[a]) {
+                    for j in 0..=steps(h[b]) {
+                        let mut p = [0.0f32; 3];
+                        p[axis] = sign * h[axis];
+                        p[a] = -h[a] + 2.0 * h[a] * i as f32 / steps(h[a]) as f32;
+                        p[b] = -h[b] + 2.0 * h[b] * j as f32 / steps(h[b]) as f32;
+                        pts.push(Point3::new(p[0], p[1], p[2]));
+                    }
+                }
+            }
+        }
+        PointCloud::new(Frame::named("object"), pts)
+    }
+
+    #[test]
+    fn box_pairs_span_the_narrow_faces() {
+        // A 0.03 × 0.12 × 0.06 box: only x-pairs (0.03 m) fit an 0.069 m jaw, and the z-pairs
+        // (0.06 m) also fit; y-pairs (0.12 m) never do.
+        let settings = GraspSettings::default();
+        let cloud = PreparedCloud::new(&box_cloud([0.015, 0.06, 0.03], 0.004), &settings).unwrap();
+        let pairs = contact_pairs(&cloud, 0.069, &-Vector3::z(), &settings);
+        assert!(!pairs.is_empty());
+        for pair in &pairs {
+            let d = pair.q - pair.p;
+            let w = d.norm();
+            assert!(w <= 0.069 + 1e-6 && w >= settings.min_width, "width {w}");
+            assert!(pair.angle <= settings.cone_half_angle() + 1e-9);
+            assert!(d.y.abs() / w < 0.5, "a pair along the long axis: {pair:?}");
+            assert!((0.0..=1.0).contains(&pair.quality));
+        }
+        assert!(pairs.windows(2).all(|w| w[0].quality >= w[1].quality));
+        // The best pair crosses the thinnest dimension near the centre.
+        let best = pairs[0];
+        assert!((best.width() - 0.03).abs() < 0.005, "{best:?}");
+    }
+
+    #[test]
+    fn tighter_friction_keeps_fewer_pairs() {
+        let loose = GraspSettings {
+            friction: 1.0,
+            ..GraspSettings::default()
+        };
+        let tight = GraspSettings {
+            friction: 0.05,
+            ..GraspSettings::default()
+        };
+        let mut cloud = box_cloud([0.015, 0.02, 0.03], 0.004);
+        // Jitter the points so normals are not all exact.
+        let mut rng = crate::seed::rng(3, "test", 0);
+        for p in &mut cloud.points {
+            use rand::Rng;
+            p.coords += Vector3::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0), 0.0) * 0.0008;
+        }
+        let a = contact_pairs(
+            &PreparedCloud::new(&cloud, &loose).unwrap(),
+            0.069,
+            &-Vector3::z(),
+            &loose,
+        );
+        let b = contact_pairs(
+            &PreparedCloud::new(&cloud, &tight).unwrap(),
+            0.069,
+            &-Vector3::z(),
+            &tight,
+        );
+        assert!(a.len() > b.len(), "{} vs {}", a.len(), b.len());
+        assert!(b.iter().all(|p| p.angle <= 0.05f64.atan() + 1e-9));
+    }
+
+    #[test]
+    fn approaches_are_evenly_spaced_perpendicular_and_ordered() {
+        let p = Point3::new(0.0, -0.02, 0.0);
+        let q = Point3::new(0.01, 0.02, 0.0);
+        let down = -Vector3::z();
+        let dirs = approach_directions(&p, &q, &down, 36);
+        assert_eq!(dirs.len(), 36);
+        let u = (q - p).normalize();
+        for (d, c) in &dirs {
+            assert!(d.dot(&u).abs() < 1e-12 && (d.norm() - 1.0).abs() < 1e-12);
+            assert!((d.dot(&down) - c).abs() < 1e-12);
+        }
+        assert!((dirs[0].0 - down).norm() < 1e-12, "first is straight down");
+        assert!(
+            dirs.windows(2).all(|w| w[0].1 >= w[1].1 - 1e-12),
+            "closest to down first"
+        );
+        // Every multiple of 10° appears once.
+        let mut angles: Vec<i64> = dirs
+            .iter()
+            .map(|(d, _)| {
+                let b = u.cross(&down);
+                (d.dot(&b).atan2(d.dot(&down)).to_degrees().round() as i64).rem_euclid(360)
+            })
+            .collect();
+        angles.sort_unstable();
+        assert_eq!(angles, (0..36).map(|k| k * 10).collect::<Vec<_>>());
+        assert!(approach_directions(&p, &p, &down, 36).is_empty());
+    }
+
+    #[test]
+    fn bad_clouds_are_named_errors() {
+        let s = GraspSettings::default();
+        let small = PointCloud::new(Frame::named("object"), vec![Point3::origin(); 5]);
+        assert!(matches!(
+            PreparedCloud::new(&small, &s),
+            Err(GraspError::TooFewPoints { points: 5, .. })
+        ));
+        let mut nan = box_cloud([0.01, 0.01, 0.01], 0.004);
+        nan.points[7].y = f32::NAN;
+        let err = PreparedCloud::new(&nan, &s).err().unwrap();
+        assert!(err.to_string().contains("point 7"), "{err}");
+    }
+}
