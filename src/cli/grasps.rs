@@ -45,8 +45,6 @@ pub struct GraspsArgs {
 pub fn run(args: GraspsArgs) -> anyhow::Result<()> {
     use regrasp::geometry::{Frame, PointCloud, Pose, pose_to_row_major};
     use regrasp::grasp::{GraspContext, check_grasp, synthesize};
-    use regrasp::robot::obstacles::{CollisionScene, Obstacle, ObstacleSettings};
-    use regrasp::sim::camera::{DepthCamera, RenderScene, Table};
     use regrasp::sim::scene::Scene;
 
     if args.n == 0 {
@@ -77,43 +75,7 @@ pub fn run(args: GraspsArgs) -> anyhow::Result<()> {
         },
     };
     // Obstacles: each scene object as its cameras see it.
-    let shapes = scene.build_shapes().map_err(bad_input)?;
-    let posed: Vec<_> = shapes
-        .iter()
-        .zip(&scene.objects)
-        .map(|(s, o)| (s, o.object_in_world))
-        .collect();
-    let render_scene = RenderScene::new(&posed, scene.table).map_err(bad_input)?;
-    let camera = DepthCamera::d435();
-    let mut clouds = vec![PointCloud::new(Frame::world(), Vec::new()); scene.objects.len()];
-    for (i, cam) in scene.cameras.iter().enumerate() {
-        let mut rng = regrasp::seed::rng(args.seed, "grasps/obstacles", i as u64);
-        let view = camera.render(&render_scene, &cam.camera_in_world, &mut rng);
-        for (k, cloud) in clouds.iter_mut().enumerate() {
-            cloud.extend(&view.cloud_of(k as i32))?;
-        }
-    }
-    let table_height = match scene.table {
-        Table::None => f64::NEG_INFINITY,
-        Table::Plane { height } => height,
-        Table::Box { max, .. } => max.z,
-    };
-    let settings = ObstacleSettings {
-        support_plane_z: table_height.is_finite().then_some(table_height),
-        ..ObstacleSettings::default()
-    };
-    let mut obstacles = Vec::new();
-    for (object, cloud) in scene.objects.iter().zip(&clouds) {
-        match Obstacle::from_cloud(object.id.clone(), cloud, &settings) {
-            Ok(o) => obstacles.push(o),
-            Err(e) => eprintln!("warning: object `{}` is not an obstacle: {e}", object.id),
-        }
-    }
-    let collision_scene = CollisionScene {
-        table_height,
-        obstacles,
-        ..CollisionScene::default()
-    };
+    let collision_scene = super::observed::scene_obstacles(&scene, args.seed, "grasps/obstacles")?;
     let context = GraspContext::default_2f85();
     let started = std::time::Instant::now();
     let found = synthesize(

@@ -10,6 +10,7 @@ mod eval;
 mod grasps;
 mod judge;
 mod motion;
+mod observed;
 mod place;
 mod render;
 mod shapes;

@@ -13,10 +13,7 @@ use regrasp::robot::collision::{CollisionModel, CollisionSettings};
 use regrasp::robot::gripper::Gripper;
 use regrasp::robot::model::{RobotModel, default_base_in_world};
 use regrasp::robot::motion::{MotionSettings, plan_transit};
-use regrasp::robot::obstacles::{CollisionScene, Obstacle, ObstacleSettings};
 use regrasp::robot::timing::{CB3_PERIOD, E_SERIES_PERIOD};
-use regrasp::sim::camera::DepthCamera;
-use regrasp::sim::observe::SceneObservation;
 use regrasp::sim::scene::Scene;
 use std::path::PathBuf;
 
@@ -86,27 +83,7 @@ pub fn run(args: MotionArgs) -> anyhow::Result<()> {
         .check_limits(&from)
         .map_err(|e| bad_input(anyhow::anyhow!("--from: {e}")))?;
     let scene = Scene::load(&args.scene).map_err(bad_input)?;
-    let seen =
-        SceneObservation::render(&scene, &DepthCamera::d435(), args.seed, "motion/obstacles").map_err(bad_input)?;
-    let obstacle_settings = ObstacleSettings {
-        support_plane_z: seen.table_height,
-        ..ObstacleSettings::default()
-    };
-    let mut obstacles = Vec::new();
-    for (id, cloud) in &seen.objects {
-        if cloud.is_empty() {
-            eprintln!("warning: no camera sees object {id}; it is not an obstacle");
-            continue;
-        }
-        obstacles.push(
-            Obstacle::from_cloud(id.clone(), cloud, &obstacle_settings)
-                .with_context(|| format!("obstacle {id} of {}", args.scene.display()))?,
-        );
-    }
-    let collision_scene = CollisionScene {
-        table_height: seen.table_height.unwrap_or(f64::NEG_INFINITY),
-        ..CollisionScene::new(obstacles)
-    };
+    let collision_scene = super::observed::scene_obstacles(&scene, args.seed, "motion/obstacles")?;
     let model = CollisionModel::new(
         robot,
         Gripper::robotiq_2f85(),
