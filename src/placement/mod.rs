@@ -16,10 +16,10 @@
 
 pub mod baselines;
 pub mod cem;
+mod engine;
 pub mod grouping;
 pub mod jiang;
 pub mod learned;
-mod engine;
 mod manifest;
 pub mod models;
 pub mod preprocess;
