@@ -14,7 +14,7 @@
 //! with ±2π limits the full box holds mostly configurations that wind the wrist around, which
 //! only slow the search down. Everything random flows from the caller's RNG.
 
-use super::{JOINTS, Joints};
+use super::Joints;
 use crate::seed::Rng;
 use rand::Rng as _;
 
@@ -309,7 +309,6 @@ fn check_inputs(
             expected: "at most `step`",
         });
     }
-    debug_assert_eq!(start.len(), JOINTS);
     Ok(())
 }
 

@@ -293,7 +293,8 @@ pub struct TableWorld {
     table: BodyHandle,
 }
 
-fn combine_rule(c: FrictionCombine) -> rp::CoefficientCombineRule {
+/// rapier's combine rule for the judge's friction-combine setting.
+pub(crate) fn combine_rule(c: FrictionCombine) -> rp::CoefficientCombineRule {
     match c {
         FrictionCombine::Multiply => rp::CoefficientCombineRule::Multiply,
         FrictionCombine::Average => rp::CoefficientCombineRule::Average,

@@ -15,8 +15,7 @@ use crate::grasp::Grasp;
 use crate::robot::gripper::{Gripper, GripperPartKind};
 use crate::robot::primitive::Primitive;
 use crate::shapes::Shape;
-use crate::sim::physics::{BodyModel, PhysicsError, integration_parameters};
-use crate::sim::settings::FrictionCombine;
+use crate::sim::physics::{BodyModel, PhysicsError, combine_rule, integration_parameters};
 use nalgebra::Vector3;
 use rapier3d::prelude as rp;
 
@@ -54,15 +53,6 @@ impl ObjectBody {
             compound: rp::SharedShape::compound(hulls),
             mass,
         })
-    }
-}
-
-fn combine_rule(c: FrictionCombine) -> rp::CoefficientCombineRule {
-    match c {
-        FrictionCombine::Multiply => rp::CoefficientCombineRule::Multiply,
-        FrictionCombine::Average => rp::CoefficientCombineRule::Average,
-        FrictionCombine::Min => rp::CoefficientCombineRule::Min,
-        FrictionCombine::Max => rp::CoefficientCombineRule::Max,
     }
 }
 
