@@ -2,14 +2,14 @@
 //! true meshes in physics; a grasp stored in the object frame stays valid when the object moves;
 //! reach, obstacles and bad input are reported as typed rejections and errors; the CLI.
 
-use regrasp::eval::grasp::{GraspEvalOptions, evaluate_grasps, render_test_object};
+use regrasp::eval::grasp::{GraspEvalOptions, evaluate_grasps, render_eval_object};
 use regrasp::geometry::{Frame, PointCloud, Pose};
 use regrasp::grasp::{GraspContext, GraspError, GraspRejection, is_valid, synthesize};
 use regrasp::robot::obstacles::{CollisionScene, Obstacle, ObstacleSettings};
 use regrasp::shapes::Category;
 
 fn mug() -> regrasp::eval::grasp::RenderedObject {
-    render_test_object(Category::Mug, 0, 11, &GraspEvalOptions::default()).unwrap()
+    render_eval_object(Category::Mug, 0, 11, &GraspEvalOptions::default()).unwrap()
 }
 
 #[test]
@@ -35,6 +35,29 @@ fn grasps_on_rendered_clouds_hold_when_closed_on_the_true_mesh_and_lifted() {
     assert!(held >= 0.9, "held {held}: {:#?}", report.categories);
     let md = report.to_markdown();
     assert!(md.contains("| mug |") && md.contains("| all |"), "{md}");
+}
+
+#[test]
+fn a_spoon_lying_flat_is_pinched_with_the_fingertips_above_the_table_and_lifted() {
+    // Spoons lie 2-25 mm tall and the cameras hardly see their sides: the footprint pinches of
+    // grasp::edge are what grasps them. Train split, so the test set stays out of the tuning.
+    let options = GraspEvalOptions {
+        categories: vec![Category::Spoon],
+        split: regrasp::shapes::Split::Train,
+        objects_per_category: 1,
+        top_k: 3,
+        ..GraspEvalOptions::default()
+    };
+    let report = evaluate_grasps(&options, &|_, _| {}).unwrap();
+    let spoon = &report.objects[0];
+    assert_eq!(spoon.trials.len(), 3, "{}: {:?}", spoon.name, spoon.rejections);
+    let held = spoon.trials.iter().filter(|t| t.held).count();
+    assert!(held >= 2, "{}: {:#?}", spoon.name, spoon.trials);
+    // Without footprint pinches the same spoon gets no grasp at all.
+    let mut antipodal_only = options.clone();
+    antipodal_only.context.settings.edge_pairs = false;
+    let report = evaluate_grasps(&antipodal_only, &|_, _| {}).unwrap();
+    assert!(report.objects[0].trials.is_empty(), "{:#?}", report.objects[0].trials);
 }
 
 #[test]

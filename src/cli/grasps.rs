@@ -139,7 +139,11 @@ pub fn run(args: GraspsArgs) -> anyhow::Result<()> {
 /// Arguments of `regrasp eval grasps`.
 #[derive(clap::Args, Debug)]
 pub struct EvalGraspsArgs {
-    /// Test objects per category (the test split has 3 per category).
+    /// The split the objects come from: `test` for the reported figures, `train` for choosing
+    /// settings.
+    #[arg(long, default_value = "test")]
+    split: String,
+    /// Objects per category (3 per category in the test split, 9 in the train split).
     #[arg(long, default_value_t = 3)]
     objects: usize,
     /// Comma-separated categories (default: all nine).
@@ -157,6 +161,12 @@ pub struct EvalGraspsArgs {
     /// Clearance the gripper keeps above the table in synthesis, m.
     #[arg(long, default_value_t = 0.005)]
     table_clearance: f64,
+    /// Clearance the fingers and pads keep above the table in synthesis, m.
+    #[arg(long, default_value_t = 0.002)]
+    fingertip_clearance: f64,
+    /// No footprint pinches of objects lying low on the table (antipodal pairs only).
+    #[arg(long)]
+    no_edge_pairs: bool,
     /// Least distance of the contacts from the pad tips when the hand holds an object near its
     /// tips, m (grasp settings `pad_tip_margin`).
     #[arg(long, default_value_t = 0.005)]
@@ -210,13 +220,26 @@ pub fn run_eval(args: EvalGraspsArgs) -> anyhow::Result<()> {
             args.table_clearance
         )));
     }
+    if !(0.0..=0.1).contains(&args.fingertip_clearance) {
+        return Err(bad_input(anyhow::anyhow!(
+            "--fingertip-clearance {}: expected 0 <= value <= 0.1 m",
+            args.fingertip_clearance
+        )));
+    }
+    let split: regrasp::shapes::Split = args
+        .split
+        .parse()
+        .map_err(|e| bad_input(anyhow::anyhow!("--split `{}`: {e}", args.split)))?;
     let mut context = regrasp::grasp::GraspContext::default_2f85();
     context.settings.pad_tip_margin = args.pad_tip_margin;
+    context.settings.edge_pairs = !args.no_edge_pairs;
     context.settings.validate().map_err(bad_input)?;
     let options = GraspEvalOptions {
         categories,
         context,
         table_clearance: args.table_clearance,
+        fingertip_clearance: args.fingertip_clearance,
+        split,
         objects_per_category: args.objects,
         seed: args.seed,
         top_k: args.top,

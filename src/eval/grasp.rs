@@ -89,7 +89,10 @@ pub enum GraspEvalError {
 pub struct GraspEvalOptions {
     /// Categories evaluated, in order. Default: all nine.
     pub categories: Vec<Category>,
-    /// Test instances per category (the test split has 3; indices wrap). Default 3.
+    /// The split the objects come from. Default [`Split::Test`]; settings are chosen on
+    /// [`Split::Train`] objects, figures reported on the test split.
+    pub split: Split,
+    /// Instances per category (the test split has 3; indices wrap). Default 3.
     pub objects_per_category: usize,
     /// Base seed: object placement, camera noise. Default 0.
     pub seed: u64,
@@ -131,6 +134,9 @@ pub struct GraspEvalOptions {
     /// Clearance the gripper must keep above the table during synthesis, m. Default 0.005 (the
     /// collision scene's default).
     pub table_clearance: f64,
+    /// Clearance the fingers and pads must keep above the table during synthesis, m. Default
+    /// 0.002 (the collision scene's default).
+    pub fingertip_clearance: f64,
     /// Whether the camera adds the D435 noise model. Default true.
     pub camera_noise: bool,
     /// Camera distance to the object's centre, m. Default 0.5.
@@ -143,6 +149,7 @@ impl Default for GraspEvalOptions {
     fn default() -> Self {
         GraspEvalOptions {
             categories: Category::ALL.to_vec(),
+            split: Split::Test,
             objects_per_category: 3,
             seed: 0,
             top_k: 10,
@@ -162,6 +169,7 @@ impl Default for GraspEvalOptions {
             contact_damping: 1.0,
             solver_iterations: 8,
             table_clearance: 0.005,
+            fingertip_clearance: 0.002,
             camera_noise: true,
             camera_distance: 0.5,
             jobs: 1,
@@ -402,11 +410,12 @@ pub fn evaluate_grasps(
     }
     let protocol = serde_json::json!({
         "objects_per_category": options.objects_per_category,
-        "split": "test",
+        "split": options.split.to_string(),
         "cameras": "3 D435 views, 45 deg elevation, 120 deg apart",
         "camera_distance_m": options.camera_distance,
         "camera_noise": options.camera_noise,
         "table_clearance_m": options.table_clearance,
+        "fingertip_clearance_m": options.fingertip_clearance,
         "grasp_settings": options.context.settings,
         "pad_friction": options.pad_friction,
         "object_friction": options.judge.raw().friction_object,
@@ -434,7 +443,7 @@ pub fn evaluate_grasps(
     })
 }
 
-/// A test object as the evaluation sees it: the shape (for physics only), its resting pose in the
+/// An evaluation object as the evaluation sees it: the shape (for physics only), its resting pose in the
 /// world and its partial cloud fused from the three camera views (world frame), all seeded from
 /// `object_seed`.
 pub struct RenderedObject {
@@ -446,17 +455,17 @@ pub struct RenderedObject {
     pub cloud_in_world: PointCloud,
 }
 
-/// Rests test instance `index` (wrapping over the split) of `category` on the table and renders
+/// Rests instance `index` (wrapping over `options.split`) of `category` on the table and renders
 /// it from the three evaluation cameras (see [`resting_pose`] and the protocol in
 /// `docs/grasp.md`).
-pub fn render_test_object(
+pub fn render_eval_object(
     category: Category,
     index: usize,
     object_seed: u64,
     options: &GraspEvalOptions,
 ) -> Result<RenderedObject, GraspEvalError> {
-    let instance = index % crate::shapes::instance_count(category, Split::Test).max(1);
-    let shape = crate::shapes::build(category, Split::Test, instance).map_err(|source| GraspEvalError::Shape {
+    let instance = index % crate::shapes::instance_count(category, options.split).max(1);
+    let shape = crate::shapes::build(category, options.split, instance).map_err(|source| GraspEvalError::Shape {
         category,
         index: instance,
         source,
@@ -499,7 +508,7 @@ fn evaluate_object(
         shape,
         object_in_world,
         cloud_in_world: cloud,
-    } = render_test_object(category, index, object_seed, options)?;
+    } = render_eval_object(category, index, object_seed, options)?;
     let started = Instant::now();
     let synthesis = synthesize(
         &cloud,
@@ -507,6 +516,7 @@ fn evaluate_object(
         &options.context,
         &CollisionScene {
             table_clearance: options.table_clearance,
+            fingertip_clearance: options.fingertip_clearance,
             ..CollisionScene::default()
         },
         None,

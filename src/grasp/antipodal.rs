@@ -178,6 +178,10 @@ pub struct ContactPair {
     pub angle: f64,
     /// The pair quality in [0, 1] (see [`contact_pairs`]).
     pub quality: f64,
+    /// For a footprint pinch ([`super::edge::edge_pairs`]): the distance from the contacts to the
+    /// pad tips along the approach that puts the tips at the fingertip limit, m. `None` for an
+    /// antipodal pair, which tries the pads centred and `pad_tip_margin` from the tips.
+    pub tip_margin: Option<f64>,
 }
 
 impl ContactPair {
@@ -273,7 +277,31 @@ fn score(
     let p = cloud.point(i);
     let q = cloud.point(j);
     let antipodal = (1.0 - angle / cone).clamp(0.0, 1.0);
-    let mid = nalgebra::center(&p, &q);
+    ContactPair {
+        i,
+        j,
+        p,
+        q,
+        angle,
+        quality: pair_quality(cloud, i, j, &p, &q, antipodal, max_width, down),
+        tip_margin: None,
+    }
+}
+
+/// The pair quality of [`contact_pairs`] for contacts `p`, `q` (cloud frame) whose support is
+/// counted at cloud points `i`, `j`, given the antipodality term in [0, 1].
+#[allow(clippy::too_many_arguments)]
+pub(super) fn pair_quality(
+    cloud: &PreparedCloud,
+    i: usize,
+    j: usize,
+    p: &Point3<f64>,
+    q: &Point3<f64>,
+    antipodal: f64,
+    max_width: f64,
+    down: &Vector3<f64>,
+) -> f64 {
+    let mid = nalgebra::center(p, q);
     // Gravity's torque about the grasp per unit weight, if the centroid were the centre of mass:
     // the part about the closing line only friction resists (torsion), the rest the pads' faces.
     let torque = (cloud.centroid - mid).cross(down);
@@ -283,15 +311,7 @@ fn score(
     let central = (1.0 - (torsion + 0.5 * rest) / cloud.radius).clamp(0.0, 1.0);
     let support = (cloud.support[i].min(cloud.support[j]) as f64 / FULL_SUPPORT as f64).min(1.0);
     let margin = (1.0 - (q - p).norm() / max_width).clamp(0.0, 1.0);
-    let quality = W_ANTIPODAL * antipodal + W_CENTRAL * central + W_SUPPORT * support + W_WIDTH * margin;
-    ContactPair {
-        i,
-        j,
-        p,
-        q,
-        angle,
-        quality,
-    }
+    W_ANTIPODAL * antipodal + W_CENTRAL * central + W_SUPPORT * support + W_WIDTH * margin
 }
 
 /// The `n` approach directions evenly spaced (2π/n apart) in the plane perpendicular to the

@@ -4,7 +4,7 @@
 //!
 //! **Owns:** the [`Grasp`] type (the paper's `(p, q, d)` in the object frame), its TCP pose, the
 //! synthesis settings ([`GraspSettings`]), the pair search and its quality ranking
-//! ([`antipodal`]), and the validity check of a grasp at an object pose ([`validity`]).
+//! ([`antipodal`]), the footprint pinches of objects lying low on the table ([`edge`]), and the validity check of a grasp at an object pose ([`validity`]).
 //! **Must not touch:** ground-truth meshes (it sees clouds only), physics, the robot's models
 //! (it calls `robot::model`, `robot::ik` and `robot::collision`, never copies them), files.
 //!
@@ -18,6 +18,7 @@
 //! x = y × z). Quality and the order of approach directions are documented in `docs/grasp.md`.
 
 pub mod antipodal;
+pub mod edge;
 pub mod validity;
 
 use crate::geometry::Pose;
@@ -137,6 +138,13 @@ pub struct GraspSettings {
     /// Least distance between the contacts and the pad tips when the hand holds an object nearer
     /// its tips ([`Grasp::depth`] > 0), m. Default 0.005; valid [0, 0.1].
     pub pad_tip_margin: f64,
+    /// Also search footprint pinches of objects lying low on the table ([`edge::edge_pairs`]):
+    /// the pads come down beside the outline of the top face, tips at the scene's fingertip
+    /// limit. Default true.
+    pub edge_pairs: bool,
+    /// Highest anchor above the fingertip limit a footprint pinch is searched from, m.
+    /// Default 0.04; valid [0, 0.2].
+    pub edge_max_height: f64,
 }
 
 impl Default for GraspSettings {
@@ -155,6 +163,8 @@ impl Default for GraspSettings {
             max_pairs: 4000,
             grasps_per_pair: 2,
             pad_tip_margin: 0.005,
+            edge_pairs: true,
+            edge_max_height: 0.04,
         }
     }
 }
@@ -193,6 +203,10 @@ impl GraspSettings {
             self.grasps_per_pair >= 1,
             ">= 1",
         );
+        let t = self.pad_tip_margin;
+        check("pad_tip_margin", t, (0.0..=0.1).contains(&t), "0 <= value <= 0.1 m");
+        let e = self.edge_max_height;
+        check("edge_max_height", e, (0.0..=0.2).contains(&e), "0 <= value <= 0.2 m");
         if bad.is_empty() {
             Ok(())
         } else {

@@ -10,6 +10,7 @@
 //! **Main types:** [`GraspContext`], [`GraspRejection`], [`Synthesis`], [`Rejections`].
 
 use super::antipodal::{PreparedCloud, approach_directions, contact_pairs};
+use super::edge::edge_pairs;
 use super::{Grasp, GraspError, GraspSettings, is_finite_pose};
 use crate::geometry::{Frame, PointCloud, Pose};
 use crate::robot::Joints;
@@ -19,6 +20,9 @@ use crate::robot::ik::IkError;
 use crate::robot::model::{RobotModel, default_base_in_world};
 use crate::robot::obstacles::CollisionScene;
 use nalgebra::{Point3, Vector3};
+
+/// How far above the scene's fingertip limit a footprint pinch puts the pad tips, m.
+const TIP_ABOVE_LIMIT: f64 = 0.0005;
 
 /// Weight of the pair quality in a grasp's quality; the rest rewards approaching from above
 /// (`(1 + cos(angle to world −z)) / 2`).
@@ -344,10 +348,12 @@ impl PairFrame {
 /// it may contain the grasped object's own obstacle under `object_id`, which is then skipped
 /// (the pads touch it by design; the object's own cloud is checked point by point instead).
 ///
-/// Pairs are taken best first ([`contact_pairs`]); for each, the approach directions are tried
-/// from the one closest to straight down (world −z) outwards, each first with the pads centred on
-/// the contacts and then with the contacts `pad_tip_margin` from the pad tips
-/// ([`Grasp::depth`]), and up to `grasps_per_pair` that pass every check ([`check_grasp`], after the own-cloud sweep) are kept, until `n` grasps are
+/// Pairs are the antipodal pairs ([`contact_pairs`]) and the footprint pinches of an object
+/// lying low ([`edge_pairs`], tips at the scene's fingertip limit), taken best first; for each,
+/// the approach directions are tried from the one closest to straight down (world −z) outwards,
+/// each first with the pads centred on the contacts and then with the contacts `pad_tip_margin`
+/// from the pad tips ([`Grasp::depth`]; a footprint pinch has the one depth that puts its tips
+/// at the limit), and up to `grasps_per_pair` that pass every check ([`check_grasp`], after the own-cloud sweep) are kept, until `n` grasps are
 /// found or `max_pairs` pairs are checked. A grasp's quality is
 /// 0.8 · pair quality + 0.2 · (1 + cos(angle between approach and world −z)) / 2.
 pub fn synthesize(
@@ -371,7 +377,22 @@ pub fn synthesize(
     let prepared = PreparedCloud::new(&cloud_in_object, settings)?;
     let max_width = context.max_width();
     let down_in_object = world_in_object.rotation * -Vector3::z();
-    let pairs = contact_pairs(&prepared, max_width, &down_in_object, settings);
+    let mut pairs = contact_pairs(&prepared, max_width, &down_in_object, settings);
+    // The pads' tips may come this low beside an object lying flat (a hair above the limit,
+    // so the grasp pose itself passes the fingertip test).
+    let tip_height = scene.fingertip_limit() + TIP_ABOVE_LIMIT;
+    let pad_depth = context.gripper().pad_depth();
+    pairs.extend(edge_pairs(
+        &prepared,
+        object_in_world,
+        tip_height,
+        max_width,
+        pad_depth,
+        &down_in_object,
+        settings,
+    ));
+    pairs.sort_by(|a, b| b.quality.total_cmp(&a.quality).then((a.i, a.j).cmp(&(b.i, b.j))));
+    pairs.truncate(settings.max_pairs);
     let mut out = Synthesis {
         grasps: Vec::new(),
         pairs: pairs.len(),
@@ -393,7 +414,10 @@ pub fn synthesize(
         };
         let opening = context.pregrasp_opening(pair.width());
         let boxes = swept_boxes(context.gripper(), opening, settings.pregrasp_distance);
-        let depths = [0.0, (context.gripper().pad_depth() - settings.pad_tip_margin).max(0.0)];
+        let depths = match pair.tip_margin {
+            Some(margin) => vec![(pad_depth - margin).max(0.0)],
+            None => vec![0.0, (pad_depth - settings.pad_tip_margin).max(0.0)],
+        };
         let mid = nalgebra::center(&pair.p, &pair.q);
         let frame = PairFrame::new(&prepared, &mid, &a0, &u, &boxes, &depths);
         let b = u.cross(&a0);

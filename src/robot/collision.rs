@@ -13,7 +13,7 @@
 //! every piece (one primitive of a link, of the gripper, or the held object's volume) is placed in
 //! the world, its world AABB is computed, and only pieces whose AABB meets an obstacle's AABB get
 //! parry's exact `intersection_test`. The table is the half-space below `table_height +
-//! table_clearance`; the lowest point of a convex piece is exactly its AABB's lowest corner, so
+//! table_clearance` (`+ fingertip_clearance` for the fingers and pads); the lowest point of a convex piece is exactly its AABB's lowest corner, so
 //! the AABB alone decides table contact. A pair parry's intersection test calls intersecting is
 //! confirmed with its distance query (the GJK intersection test alone reported a cylinder and a
 //! capsule 0.93 mm apart as touching). Pairs parry cannot test count as collisions.
@@ -431,17 +431,28 @@ impl CollisionModel {
         }
     }
 
-    /// Tests one placed piece against the table and the scene's obstacles.
+    /// The table height below which `piece` collides: the fingertip limit for the fingers and
+    /// pads (the pieces that move with the opening), the table limit for everything else.
+    fn table_limit_of(&self, piece: &Piece, scene: &CollisionScene) -> f64 {
+        if piece.finger_sign != 0.0 {
+            scene.fingertip_limit()
+        } else {
+            scene.table_limit()
+        }
+    }
+
+    /// Tests one placed piece against the table (below `table_limit`; `None`: not tested) and
+    /// the scene's obstacles.
     fn against_scene(
         &self,
         placed: &Placed,
         shape: &SharedShape,
-        test_table: bool,
+        table_limit: Option<f64>,
         scene: &CollisionScene,
         skip: impl Fn(&Obstacle) -> bool,
         a: impl Fn() -> Body,
     ) -> Result<(), Collision> {
-        if test_table && (placed.aabb.mins.z as f64) < scene.table_limit() {
+        if table_limit.is_some_and(|limit| (placed.aabb.mins.z as f64) < limit) {
             return Err(Collision {
                 a: a(),
                 b: Body::Table,
@@ -518,11 +529,11 @@ impl CollisionModel {
         let all = || self.link_pieces.iter().chain(&self.gripper_pieces);
         // Robot vs table and obstacles.
         for (p, pl) in all().zip(&placed) {
-            let test_table = match p.owner {
-                Owner::Link(i) => !self.on_base[i],
-                _ => true,
+            let table_limit = match p.owner {
+                Owner::Link(i) if self.on_base[i] => None,
+                _ => Some(self.table_limit_of(p, scene)),
             };
-            self.against_scene(pl, &p.shape, test_table, scene, ignored, || self.body_of(p.owner))?;
+            self.against_scene(pl, &p.shape, table_limit, scene, ignored, || self.body_of(p.owner))?;
         }
         // Held object vs table, obstacles and links.
         if let Some(h) = held {
@@ -538,7 +549,8 @@ impl CollisionModel {
             };
             let on_table = options.held_support == Some(Support::Table);
             let skip = |o: &Obstacle| ignored(o) || options.held_support == Some(Support::Obstacle(o.id()));
-            self.against_scene(&pl, shape, !on_table, scene, skip, || Body::Held(held_id.to_string()))?;
+            let table_limit = (!on_table).then(|| scene.table_limit());
+            self.against_scene(&pl, shape, table_limit, scene, skip, || Body::Held(held_id.to_string()))?;
             for (p, lp) in self.link_pieces.iter().zip(&placed) {
                 match intersects(&pl, shape, lp, &p.shape) {
                     Ok(false) => {}
@@ -608,7 +620,8 @@ impl CollisionModel {
                 pose,
                 aabb: p.shape.compute_aabb(&pose),
             };
-            if let Err(c) = self.against_scene(&placed, &p.shape, true, scene, skip, || {
+            let table_limit = Some(self.table_limit_of(p, scene));
+            if let Err(c) = self.against_scene(&placed, &p.shape, table_limit, scene, skip, || {
                 Body::Gripper(self.gripper_names[k])
             }) {
                 return Some(c);

@@ -418,9 +418,13 @@ pub struct CollisionScene {
     /// Height of the table top, m (the plane z = table_height, taken as unbounded; everything
     /// below it is solid). Default 0. `f64::NEG_INFINITY`: no table.
     pub table_height: f64,
-    /// Clearance every robot part (except the base link, which stands on the table) and the held
-    /// object must keep above the table, m. Default 0.005.
+    /// Clearance every robot part (except the base link, which stands on the table, and the
+    /// fingers) and the held object must keep above the table, m. Default 0.005.
     pub table_clearance: f64,
+    /// Clearance the fingers and their pads keep above the table, m. Default 0.002: they are the
+    /// parts meant to come close, to pinch objects that lie flat (a spoon stands 2–10 mm tall),
+    /// and the table height is calibrated well within it.
+    pub fingertip_clearance: f64,
     /// The obstacles, world frame.
     pub obstacles: Vec<Obstacle>,
 }
@@ -430,6 +434,7 @@ impl Default for CollisionScene {
         CollisionScene {
             table_height: 0.0,
             table_clearance: 0.005,
+            fingertip_clearance: 0.002,
             obstacles: Vec::new(),
         }
     }
@@ -464,6 +469,11 @@ impl CollisionScene {
     /// The height below which a robot part collides with the table, m.
     pub fn table_limit(&self) -> f64 {
         self.table_height + self.table_clearance
+    }
+
+    /// The height below which a finger or pad collides with the table, m.
+    pub fn fingertip_limit(&self) -> f64 {
+        self.table_height + self.fingertip_clearance
     }
 }
 

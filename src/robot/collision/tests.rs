@@ -210,3 +210,30 @@ fn held_object_support_contact_is_allowed_only_when_asked() {
         Err(Cause::NotFinite)
     );
 }
+
+#[test]
+fn fingertips_may_come_closer_to_the_table_than_the_rest_of_the_robot() {
+    let m = model();
+    let pad_depth = m.gripper().pad_depth();
+    // Pointing down with the pad tips 3 mm above the table.
+    let tcp_in_world = Pose::from_parts(
+        nalgebra::Translation3::new(0.0, 0.0, pad_depth + 0.003),
+        nalgebra::UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI),
+    );
+    let scene = CollisionScene::default();
+    assert!(scene.fingertip_clearance < 0.003 && scene.table_clearance > 0.003);
+    assert_eq!(m.gripper_collision(&tcp_in_world, 0.03, &scene, None), None);
+    // With the fingertip limit raised to the rest's 5 mm, a finger or pad touches the table.
+    let strict = CollisionScene {
+        fingertip_clearance: scene.table_clearance,
+        ..CollisionScene::default()
+    };
+    let c = m
+        .gripper_collision(&tcp_in_world, 0.03, &strict, None)
+        .expect("fingertips below 5 mm");
+    assert_eq!(c.b, Body::Table);
+    assert!(
+        matches!(c.a, Body::Gripper(name) if name.contains("pad") || name.contains("finger")),
+        "{c:?}"
+    );
+}
