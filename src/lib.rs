@@ -32,6 +32,7 @@ pub mod eval;
 pub mod geometry;
 pub mod grasp;
 pub mod placement;
+pub mod planner;
 pub mod robot;
 pub mod seed;
 pub mod shapes;

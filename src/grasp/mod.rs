@@ -25,7 +25,9 @@ use crate::geometry::Pose;
 use nalgebra::{Matrix3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
 
 pub use antipodal::{ContactPair, approach_directions, contact_pairs};
-pub use validity::{GraspContext, GraspRejection, ReachedGrasp, Stage, Synthesis, check_grasp, is_valid, synthesize};
+pub use validity::{
+    GraspContext, GraspRejection, ReachedGrasp, Stage, Synthesis, check_grasp, is_valid, object_grasps, synthesize,
+};
 
 /// A two-finger grasp in the object frame: the two contact points `p` and `q` (m) and the unit
 /// approach direction `approach` of the hand (perpendicular to `q − p`), the paper's
@@ -279,7 +281,7 @@ pub enum GraspError {
 }
 
 /// Whether every entry of a pose is finite.
-pub(crate) fn is_finite_pose(pose: &Pose) -> bool {
+pub fn is_finite_pose(pose: &Pose) -> bool {
     pose.translation.vector.iter().all(|v| v.is_finite()) && pose.rotation.coords.iter().all(|v| v.is_finite())
 }
 

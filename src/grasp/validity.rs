@@ -364,6 +364,105 @@ pub fn synthesize(
     object_id: Option<&str>,
     n: usize,
 ) -> Result<Synthesis, GraspError> {
+    let (prepared, pairs, down_in_object) = prepare_pairs(cloud_in_world, object_in_world, context, scene)?;
+    let mut out = Synthesis {
+        grasps: Vec::new(),
+        pairs: pairs.len(),
+        pairs_checked: 0,
+        candidates_checked: 0,
+        rejections: Rejections::default(),
+    };
+    for pair in &pairs {
+        if out.grasps.len() >= n {
+            break;
+        }
+        out.pairs_checked += 1;
+        let mut kept = 0;
+        for (grasp, depths) in swept_candidates(&prepared, pair, context, &down_in_object, &mut out) {
+            // One depth per direction: the first that passes.
+            let Some(found) = depths.into_iter().find_map(|depth| {
+                let g = Grasp { depth, ..grasp };
+                match check_grasp(&g, object_in_world, scene, context, object_id) {
+                    Ok(_) => Some(g),
+                    Err(r) => {
+                        out.rejections.count(&r);
+                        None
+                    }
+                }
+            }) else {
+                continue;
+            };
+            out.grasps.push(found);
+            kept += 1;
+            if kept >= context.settings.grasps_per_pair || out.grasps.len() >= n {
+                break;
+            }
+        }
+    }
+    out.grasps.sort_by(|a, b| b.quality.total_cmp(&a.quality));
+    Ok(out)
+}
+
+/// Grasps of an object in its own frame that pass every check that does not depend on where
+/// the object is (width, the own-cloud sweep), for a planner that re-checks reach and collision
+/// at each pose ([`check_grasp`]) as it moves the object: pairs as [`synthesize`] finds them at
+/// `object_in_world` (best first), and of each pair `per_pair` of the approach directions that
+/// pass, spread evenly over the circle (the first depth of each), at most `n` in all. Unlike
+/// [`synthesize`]'s, these include approaches that are only reachable once the object is
+/// turned over.
+pub fn object_grasps(
+    cloud_in_world: &PointCloud,
+    object_in_world: &Pose,
+    context: &GraspContext,
+    scene: &CollisionScene,
+    n: usize,
+    per_pair: usize,
+) -> Result<Vec<Grasp>, GraspError> {
+    let (prepared, pairs, down_in_object) = prepare_pairs(cloud_in_world, object_in_world, context, scene)?;
+    let mut record = Synthesis {
+        grasps: Vec::new(),
+        pairs: pairs.len(),
+        pairs_checked: 0,
+        candidates_checked: 0,
+        rejections: Rejections::default(),
+    };
+    let mut out = Vec::new();
+    for pair in &pairs {
+        if out.len() >= n {
+            break;
+        }
+        let mut passing = swept_candidates(&prepared, pair, context, &down_in_object, &mut record);
+        // Back into angle order about the contact line, then every k-th.
+        let Some(u) = (pair.q - pair.p).try_normalize(1e-12) else {
+            continue;
+        };
+        let a0 = passing.first().map(|(g, _)| g.approach).unwrap_or_else(Vector3::zeros);
+        let b = u.cross(&a0);
+        passing.sort_by(|(x, _), (y, _)| {
+            let angle = |d: &Vector3<f64>| d.dot(&b).atan2(d.dot(&a0));
+            angle(&x.approach).total_cmp(&angle(&y.approach))
+        });
+        let stride = passing.len().div_ceil(per_pair.max(1)).max(1);
+        for (grasp, depths) in passing.into_iter().step_by(stride) {
+            if let Some(&depth) = depths.first() {
+                out.push(Grasp { depth, ..grasp });
+            }
+            if out.len() >= n {
+                break;
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// The prepared cloud (object frame), its pairs (antipodal and footprint pinches, best first, at
+/// most `max_pairs`) and the world's down in the object frame.
+fn prepare_pairs(
+    cloud_in_world: &PointCloud,
+    object_in_world: &Pose,
+    context: &GraspContext,
+    scene: &CollisionScene,
+) -> Result<(PreparedCloud, Vec<super::ContactPair>, Vector3<f64>), GraspError> {
     cloud_in_world.check_frame(&Frame::world())?;
     if !is_finite_pose(object_in_world) {
         return Err(GraspError::NonFinitePose {
@@ -381,81 +480,71 @@ pub fn synthesize(
     // The pads' tips may come this low beside an object lying flat (a hair above the limit,
     // so the grasp pose itself passes the fingertip test).
     let tip_height = scene.fingertip_limit() + TIP_ABOVE_LIMIT;
-    let pad_depth = context.gripper().pad_depth();
     pairs.extend(edge_pairs(
         &prepared,
         object_in_world,
         tip_height,
         max_width,
-        pad_depth,
+        context.gripper().pad_depth(),
         &down_in_object,
         settings,
     ));
     pairs.sort_by(|a, b| b.quality.total_cmp(&a.quality).then((a.i, a.j).cmp(&(b.i, b.j))));
     pairs.truncate(settings.max_pairs);
-    let mut out = Synthesis {
-        grasps: Vec::new(),
-        pairs: pairs.len(),
-        pairs_checked: 0,
-        candidates_checked: 0,
-        rejections: Rejections::default(),
+    Ok((prepared, pairs, down_in_object))
+}
+
+/// The approach directions of `pair` (closest to `down` first) whose hand sweep misses the
+/// object's own cloud at one depth at least, each as a grasp (depth 0) with the depths that
+/// pass, in the order to try; counts the candidates and the own-cloud rejections in `record`.
+fn swept_candidates(
+    prepared: &PreparedCloud,
+    pair: &super::ContactPair,
+    context: &GraspContext,
+    down: &Vector3<f64>,
+    record: &mut Synthesis,
+) -> Vec<(Grasp, Vec<f64>)> {
+    let settings = &context.settings;
+    let directions = approach_directions(&pair.p, &pair.q, down, settings.approaches);
+    let (Some(&(a0, _)), Some(u)) = (directions.first(), (pair.q - pair.p).try_normalize(1e-12)) else {
+        return Vec::new();
     };
-    for pair in &pairs {
-        if out.grasps.len() >= n {
-            break;
-        }
-        out.pairs_checked += 1;
-        let directions = approach_directions(&pair.p, &pair.q, &down_in_object, settings.approaches);
-        let Some(&(a0, _)) = directions.first() else {
-            continue;
-        };
-        let Some(u) = (pair.q - pair.p).try_normalize(1e-12) else {
-            continue;
-        };
-        let opening = context.pregrasp_opening(pair.width());
-        let boxes = swept_boxes(context.gripper(), opening, settings.pregrasp_distance);
-        let depths = match pair.tip_margin {
-            Some(margin) => vec![(pad_depth - margin).max(0.0)],
-            None => vec![0.0, (pad_depth - settings.pad_tip_margin).max(0.0)],
-        };
-        let mid = nalgebra::center(&pair.p, &pair.q);
-        let frame = PairFrame::new(&prepared, &mid, &a0, &u, &boxes, &depths);
-        let b = u.cross(&a0);
-        let mut kept = 0;
-        'directions: for (d, cos_down) in directions {
-            let theta = d.dot(&b).atan2(d.dot(&a0));
-            for (k, &depth) in depths.iter().enumerate() {
-                if k > 0 && depth <= 0.0 {
-                    break;
-                }
-                out.candidates_checked += 1;
-                if let Some(part) = frame.first_hit(&boxes, theta, k, depth) {
-                    out.rejections.count(&GraspRejection::OwnCloud { part });
-                    continue;
-                }
-                let grasp = Grasp {
-                    p: pair.p,
-                    q: pair.q,
-                    approach: d,
-                    depth,
-                    quality: W_PAIR * pair.quality + (1.0 - W_PAIR) * (1.0 + cos_down) / 2.0,
-                };
-                if let Err(r) = check_grasp(&grasp, object_in_world, scene, context, object_id) {
-                    out.rejections.count(&r);
-                    continue;
-                }
-                out.grasps.push(grasp);
-                kept += 1;
-                if kept >= settings.grasps_per_pair || out.grasps.len() >= n {
-                    break 'directions;
-                }
-                // One depth per direction.
-                continue 'directions;
+    let pad_depth = context.gripper().pad_depth();
+    let opening = context.pregrasp_opening(pair.width());
+    let boxes = swept_boxes(context.gripper(), opening, settings.pregrasp_distance);
+    let depths = match pair.tip_margin {
+        Some(margin) => vec![(pad_depth - margin).max(0.0)],
+        None => vec![0.0, (pad_depth - settings.pad_tip_margin).max(0.0)],
+    };
+    let mid = nalgebra::center(&pair.p, &pair.q);
+    let frame = PairFrame::new(prepared, &mid, &a0, &u, &boxes, &depths);
+    let b = u.cross(&a0);
+    let mut out = Vec::new();
+    for (d, cos_down) in directions {
+        let theta = d.dot(&b).atan2(d.dot(&a0));
+        let mut passing = Vec::new();
+        for (k, &depth) in depths.iter().enumerate() {
+            if k > 0 && depth <= 0.0 {
+                break;
+            }
+            record.candidates_checked += 1;
+            match frame.first_hit(&boxes, theta, k, depth) {
+                Some(part) => record.rejections.count(&GraspRejection::OwnCloud { part }),
+                None => passing.push(depth),
             }
         }
+        if !passing.is_empty() {
+            let grasp = Grasp {
+                p: pair.p,
+                q: pair.q,
+                approach: d,
+                depth: 0.0,
+                quality: W_PAIR * pair.quality + (1.0 - W_PAIR) * (1.0 + cos_down) / 2.0,
+            };
+            out.push((grasp, passing));
+        }
     }
-    out.grasps.sort_by(|a, b| b.quality.total_cmp(&a.quality));
-    Ok(out)
+    out
 }
 
 /// Checks `grasp` (object frame) for the object at `object_in_world` against `scene` (world

@@ -1,0 +1,587 @@
+//! The regrasp graph, built lazily: object poses and their ids, collision scenes of
+//! arrangements, each object's grasps, cached placement queries, and the pick/place checks that
+//! make an edge.
+//!
+//! **Owns:** [`Planner`] (the problem, its settings and every cache), [`PlannerSettings`],
+//! [`Support`], [`Node`], [`Edge`]. **Must not touch:** the search order (see [`super::search`]),
+//! meshes, physics.
+//!
+//! Poses are interned: every pose an object takes (its observed pose, or a placement) gets a
+//! [`PoseId`] per object, so a node is a short vector of ids, duplicates are found by equality,
+//! and the collision volume of an object at a pose is built once.
+
+use super::PlanError;
+use super::problem::{Problem, Start};
+use crate::geometry::{Frame, PointCloud, Pose};
+use crate::grasp::{Grasp, GraspContext, GraspRejection, ReachedGrasp, check_grasp, object_grasps};
+use crate::placement::{PlacementQuery, Placer};
+use crate::robot::Joints;
+use crate::robot::collision::{CheckOptions, Support as HeldSupport};
+use crate::robot::obstacles::{CollisionScene, HeldObject, Obstacle, ObstacleSettings};
+use crate::seed;
+use nalgebra::Point3;
+use std::cell::RefCell;
+use std::collections::HashMap;
+
+/// Parameters of the planner. Lengths in metres.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PlannerSettings {
+    /// Placements asked of the placer per (object, support) query (the paper's 128).
+    pub proposals: usize,
+    /// A placement is used when its score is strictly greater. Default 0.8 (the paper's).
+    pub threshold: f64,
+    /// Most accepted placements kept per query, best score first. Default 8.
+    pub placements_per_support: usize,
+    /// Grasps kept per object (best pairs first). Default 32.
+    pub grasps_per_object: usize,
+    /// Approach directions kept per contact pair, spread around the contact line. Default 4.
+    pub approaches_per_pair: usize,
+    /// Centres (x, y) of the table patches offered as supports, world frame. Default: the
+    /// workspace centre and 18 cm to either side.
+    pub table_regions: Vec<[f64; 2]>,
+    /// Side of a table patch, m. Default 0.3 (the dataset's).
+    pub table_patch: f64,
+    /// Spacing of a table patch's points, m. Default 0.01.
+    pub table_spacing: f64,
+    /// Whether objects other than the target may be moved. Default true.
+    pub move_others: bool,
+    /// Most pick-and-place steps in a plan. Default 4.
+    pub max_steps: usize,
+    /// Most nodes expanded before giving up. Default 200.
+    pub max_nodes: usize,
+    /// Wall-clock budget of a search, s. Default 60.
+    pub time_budget_s: f64,
+    /// Seed of every placement query (per query: `seed::rng(seed, "planner/place", key)`).
+    pub seed: u64,
+    /// How partial clouds become collision volumes.
+    pub obstacles: ObstacleSettings,
+}
+
+impl Default for PlannerSettings {
+    fn default() -> Self {
+        PlannerSettings {
+            proposals: 128,
+            threshold: 0.8,
+            placements_per_support: 8,
+            grasps_per_object: 32,
+            approaches_per_pair: 4,
+            table_regions: vec![[0.0, 0.0], [0.0, 0.18], [0.0, -0.18]],
+            table_patch: 0.3,
+            table_spacing: 0.01,
+            move_others: true,
+            max_steps: 4,
+            max_nodes: 200,
+            time_budget_s: 60.0,
+            seed: 0,
+            obstacles: ObstacleSettings::default(),
+        }
+    }
+}
+
+impl PlannerSettings {
+    /// Checks every numeric field against its documented range.
+    pub fn validate(&self) -> Result<(), PlanError> {
+        let bad =
+            |field: &'static str, value: f64, expected: &'static str| PlanError::BadSetting { field, value, expected };
+        if self.proposals == 0 {
+            return Err(bad("proposals", 0.0, ">= 1"));
+        }
+        if !(0.0..1.0).contains(&self.threshold) {
+            return Err(bad("threshold", self.threshold, "0 <= value < 1"));
+        }
+        if self.placements_per_support == 0 {
+            return Err(bad("placements_per_support", 0.0, ">= 1"));
+        }
+        if self.grasps_per_object == 0 {
+            return Err(bad("grasps_per_object", 0.0, ">= 1"));
+        }
+        if self.approaches_per_pair == 0 {
+            return Err(bad("approaches_per_pair", 0.0, ">= 1"));
+        }
+        if !(self.table_patch > 0.0 && self.table_patch <= 2.0) {
+            return Err(bad("table_patch", self.table_patch, "0 < value <= 2 m"));
+        }
+        if !(self.table_spacing >= 0.002 && self.table_spacing <= self.table_patch) {
+            return Err(bad(
+                "table_spacing",
+                self.table_spacing,
+                "0.002 m <= value <= table_patch",
+            ));
+        }
+        if let Some(r) = self.table_regions.iter().find(|r| !r.iter().all(|v| v.is_finite())) {
+            return Err(bad("table_regions", r[0], "finite (x, y) centres"));
+        }
+        if self.max_steps == 0 {
+            return Err(bad("max_steps", 0.0, ">= 1"));
+        }
+        if self.max_nodes == 0 {
+            return Err(bad("max_nodes", 0.0, ">= 1"));
+        }
+        if !(self.time_budget_s > 0.0 && self.time_budget_s.is_finite()) {
+            return Err(bad("time_budget_s", self.time_budget_s, "a finite value > 0 s"));
+        }
+        Ok(())
+    }
+}
+
+/// Index of a pose in an object's pose table.
+pub type PoseId = usize;
+
+/// A placement query's cache key: (object, support, the support object's pose id).
+type PlacementKey = (usize, Support, Option<PoseId>);
+
+/// What an object rests on.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Support {
+    /// The table patch at `PlannerSettings::table_regions[i]` (or, for an object observed on the
+    /// table, the table at large: `usize::MAX`).
+    Table(usize),
+    /// Another object, by index.
+    Object(usize),
+    /// Nothing: the target in the hand at the start.
+    Hand,
+}
+
+/// A node of the regrasp graph.
+#[derive(Clone, Debug, PartialEq, Eq, Hash)]
+pub struct Node {
+    /// Pose id of every object.
+    pub poses: Vec<PoseId>,
+    /// What each object rests on.
+    pub supports: Vec<Support>,
+    /// Whether the target is still in the hand with its start grasp.
+    pub in_hand: bool,
+}
+
+/// A validated edge: object `object` picked with `grasp` (at `pick`, `None` when it starts in
+/// the hand) and placed at pose `to` on `support`.
+#[derive(Clone, Debug)]
+pub struct Edge {
+    /// The moved object.
+    pub object: usize,
+    /// The grasp used, object frame.
+    pub grasp: Grasp,
+    /// The pose it is placed at.
+    pub to: PoseId,
+    /// What it is placed on.
+    pub support: Support,
+    /// The pick, checked (none for the first place of an in-hand start).
+    pub pick: Option<ReachedGrasp>,
+    /// The place, checked with the object held.
+    pub place: ReachedGrasp,
+    /// The placement's score.
+    pub score: f64,
+}
+
+/// Counters of one search, for its report and for telling why it failed.
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
+pub struct Counters {
+    /// Placement queries run.
+    pub placement_queries: usize,
+    /// Placements accepted (score above threshold) over all queries.
+    pub placements_accepted: usize,
+    /// Candidate edges (placement × grasp) checked.
+    pub edges_checked: usize,
+    /// Edges found valid.
+    pub edges_valid: usize,
+    /// Goal tests run.
+    pub goal_tests: usize,
+    /// Goal tests failed, by the target grasp's first rejection (`unreachable`, `gripper`, ...).
+    pub goal_rejections: std::collections::BTreeMap<String, usize>,
+}
+
+/// The planner for one problem: settings, the placer, the robot and every cache.
+pub struct Planner<'a> {
+    /// The problem.
+    pub problem: Problem,
+    /// Its settings.
+    pub settings: PlannerSettings,
+    placer: &'a dyn Placer,
+    context: &'a GraspContext,
+    poses: RefCell<Vec<Vec<Pose>>>,
+    obstacles: RefCell<HashMap<(usize, PoseId), Obstacle>>,
+    grasps: RefCell<HashMap<usize, Vec<Grasp>>>,
+    placements: RefCell<HashMap<PlacementKey, Vec<(PoseId, f64)>>>,
+    /// The search's counters.
+    pub counters: RefCell<Counters>,
+}
+
+impl<'a> Planner<'a> {
+    /// A planner for `problem` placing with `placer` and checking grasps with `context`.
+    pub fn new(
+        problem: Problem,
+        settings: PlannerSettings,
+        placer: &'a dyn Placer,
+        context: &'a GraspContext,
+    ) -> Result<Planner<'a>, PlanError> {
+        settings.validate()?;
+        let poses = problem.initial.poses.iter().map(|p| vec![*p]).collect();
+        Ok(Planner {
+            problem,
+            settings,
+            placer,
+            context,
+            poses: RefCell::new(poses),
+            obstacles: RefCell::new(HashMap::new()),
+            grasps: RefCell::new(HashMap::new()),
+            placements: RefCell::new(HashMap::new()),
+            counters: RefCell::new(Counters::default()),
+        })
+    }
+
+    /// The grasp context (robot, gripper, synthesis settings).
+    pub fn context(&self) -> &GraspContext {
+        self.context
+    }
+
+    /// The start node: every object at its observed pose, on the table, the target in the hand
+    /// when the task starts so.
+    pub fn start(&self) -> Node {
+        let n = self.problem.objects.len();
+        let in_hand = matches!(self.problem.start, Start::InHand { .. });
+        let mut supports = vec![Support::Table(usize::MAX); n];
+        if in_hand {
+            supports[self.problem.target] = Support::Hand;
+        }
+        Node {
+            poses: vec![0; n],
+            supports,
+            in_hand,
+        }
+    }
+
+    /// Pose `id` of object `k`.
+    pub fn pose(&self, k: usize, id: PoseId) -> Pose {
+        self.poses.borrow()[k][id]
+    }
+
+    fn intern(&self, k: usize, pose: Pose) -> PoseId {
+        let mut poses = self.poses.borrow_mut();
+        poses[k].push(pose);
+        poses[k].len() - 1
+    }
+
+    /// The collision scene of `node` without object `skip` (and without the target while it is
+    /// in the hand): the table and every other object's volume.
+    pub fn scene_without(&self, node: &Node, skip: usize) -> Result<CollisionScene, PlanError> {
+        let mut obstacles = Vec::new();
+        for (k, &id) in node.poses.iter().enumerate() {
+            if k == skip || (node.in_hand && k == self.problem.target) {
+                continue;
+            }
+            obstacles.push(self.obstacle(k, id)?);
+        }
+        Ok(CollisionScene {
+            table_height: self.problem.table_height,
+            obstacles,
+            ..CollisionScene::default()
+        })
+    }
+
+    fn obstacle(&self, k: usize, id: PoseId) -> Result<Obstacle, PlanError> {
+        if let Some(o) = self.obstacles.borrow().get(&(k, id)) {
+            return Ok(o.clone());
+        }
+        let object = &self.problem.objects[k];
+        let cloud = object.cloud_at(&self.pose(k, id));
+        let settings = ObstacleSettings {
+            support_plane_z: Some(self.problem.table_height),
+            ..self.settings.obstacles
+        };
+        let o = Obstacle::from_cloud(object.id.clone(), &cloud, &settings).map_err(|source| PlanError::Obstacle {
+            object: object.id.clone(),
+            source: Box::new(source),
+        })?;
+        self.obstacles.borrow_mut().insert((k, id), o.clone());
+        Ok(o)
+    }
+
+    /// The grasps of object `k` (object frame), found once on its cloud at its observed pose
+    /// ([`object_grasps`]: pose-independent checks only, approaches spread around each contact
+    /// line, so turning the object over can make new ones reachable); the target's also hold
+    /// the target grasp (first) and the start grasp.
+    pub fn grasps(&self, k: usize) -> Result<Vec<Grasp>, PlanError> {
+        if let Some(g) = self.grasps.borrow().get(&k) {
+            return Ok(g.clone());
+        }
+        let object = &self.problem.objects[k];
+        let pose = self.problem.initial.poses[k];
+        let table = CollisionScene {
+            table_height: self.problem.table_height,
+            ..CollisionScene::default()
+        };
+        let mut grasps = object_grasps(
+            &object.cloud_at(&pose),
+            &pose,
+            self.context,
+            &table,
+            self.settings.grasps_per_object,
+            self.settings.approaches_per_pair,
+        )
+        .map_err(|source| PlanError::Grasp {
+            object: object.id.clone(),
+            source: Box::new(source),
+        })?;
+        if k == self.problem.target {
+            grasps.insert(0, self.problem.target_grasp);
+            if let Start::InHand { grasp } = self.problem.start {
+                grasps.push(grasp);
+            }
+        }
+        self.grasps.borrow_mut().insert(k, grasps.clone());
+        Ok(grasps)
+    }
+
+    /// The supports object `k` may be placed on in `node`: every table patch, then every other
+    /// object that is not resting on `k` (and not in the hand).
+    pub fn supports_for(&self, node: &Node, k: usize) -> Vec<Support> {
+        let mut out: Vec<Support> = (0..self.settings.table_regions.len()).map(Support::Table).collect();
+        for j in 0..self.problem.objects.len() {
+            let in_hand = node.in_hand && j == self.problem.target;
+            if j != k && !in_hand && node.supports[j] != Support::Object(k) {
+                out.push(Support::Object(j));
+            }
+        }
+        out
+    }
+
+    /// Whether object `k` may be picked in `node`: nothing rests on it.
+    pub fn is_free(&self, node: &Node, k: usize) -> bool {
+        !node.supports.contains(&Support::Object(k))
+    }
+
+    /// The accepted placements of object `k` on `support` (world poses of `k` as pose ids, with
+    /// their scores, best first), queried once per (object, support, support pose).
+    pub fn placements(&self, node: &Node, k: usize, support: Support) -> Result<Vec<(PoseId, f64)>, PlanError> {
+        let support_pose = match support {
+            Support::Object(j) => Some(node.poses[j]),
+            _ => None,
+        };
+        let key = (k, support, support_pose);
+        if let Some(p) = self.placements.borrow().get(&key) {
+            return Ok(p.clone());
+        }
+        let object = &self.problem.objects[k];
+        let observed = self.problem.initial.poses[k];
+        let (support_name, support_cloud) = match support {
+            Support::Table(i) => ("table".to_string(), self.table_patch(i)),
+            Support::Object(j) => (
+                self.problem.objects[j].id.clone(),
+                self.problem.objects[j].cloud_at(&self.pose(j, node.poses[j])),
+            ),
+            Support::Hand => return Ok(Vec::new()),
+        };
+        let query = PlacementQuery {
+            object: object.cloud_at(&observed),
+            support: support_cloud,
+        };
+        let index = seed::derive(k as u64, &support_name, support_pose.unwrap_or(0) as u64);
+        let mut rng = seed::rng(self.settings.seed, "planner/place", index);
+        let mut scored = self
+            .placer
+            .place(&query, self.settings.proposals, &mut rng)
+            .map_err(|source| PlanError::Placement {
+                object: object.id.clone(),
+                support: support_name,
+                source: Box::new(source),
+            })?;
+        scored.retain(|s| s.score > self.settings.threshold);
+        scored.sort_by(|a, b| b.score.total_cmp(&a.score));
+        scored.truncate(self.settings.placements_per_support);
+        let out: Vec<(PoseId, f64)> = scored
+            .into_iter()
+            .map(|s| (self.intern(k, s.placement * observed), s.score))
+            .collect();
+        let mut counters = self.counters.borrow_mut();
+        counters.placement_queries += 1;
+        counters.placements_accepted += out.len();
+        drop(counters);
+        self.placements.borrow_mut().insert(key, out.clone());
+        Ok(out)
+    }
+
+    /// The table patch of region `i`: a square grid at the table height.
+    fn table_patch(&self, i: usize) -> PointCloud {
+        let [cx, cy] = self.settings.table_regions[i];
+        let n = (self.settings.table_patch / self.settings.table_spacing)
+            .round()
+            .max(1.0) as usize;
+        let h = self.settings.table_patch / 2.0;
+        let mut points = Vec::with_capacity((n + 1) * (n + 1));
+        for a in 0..=n {
+            for b in 0..=n {
+                let x = cx - h + self.settings.table_patch * a as f64 / n as f64;
+                let y = cy - h + self.settings.table_patch * b as f64 / n as f64;
+                points.push(Point3::new(x as f32, y as f32, self.problem.table_height as f32));
+            }
+        }
+        PointCloud::new(Frame::world(), points)
+    }
+
+    /// The valid edges moving object `k` from `node` onto `support`, best placement first; for
+    /// each placement the first grasp (in quality order) valid at both ends.
+    pub fn edges(&self, node: &Node, k: usize, support: Support) -> Result<Vec<(Edge, Node)>, PlanError> {
+        let target = self.problem.target;
+        let in_hand = node.in_hand && k == target;
+        let grasps = match (in_hand, self.problem.start) {
+            (true, Start::InHand { grasp }) => vec![grasp],
+            _ => self.grasps(k)?,
+        };
+        let scene = self.scene_without(node, k)?;
+        let from = self.pose(k, node.poses[k]);
+        let picks: Vec<Option<ReachedGrasp>> = grasps
+            .iter()
+            .map(|g| {
+                if in_hand {
+                    None
+                } else {
+                    check_grasp(g, &from, &scene, self.context, None).ok()
+                }
+            })
+            .collect();
+        let mut out = Vec::new();
+        for (to, score) in self.placements(node, k, support)? {
+            let pose = self.pose(k, to);
+            for (g, pick) in grasps.iter().zip(&picks) {
+                if !in_hand && pick.is_none() {
+                    continue;
+                }
+                self.counters.borrow_mut().edges_checked += 1;
+                let Ok(place) = self.check_place(g, k, &pose, &scene, support) else {
+                    continue;
+                };
+                self.counters.borrow_mut().edges_valid += 1;
+                let mut next = node.clone();
+                next.poses[k] = to;
+                next.supports[k] = support;
+                if in_hand {
+                    next.in_hand = false;
+                }
+                let edge = Edge {
+                    object: k,
+                    grasp: *g,
+                    to,
+                    support,
+                    pick: *pick,
+                    place,
+                    score,
+                };
+                out.push((edge, next));
+                break;
+            }
+        }
+        Ok(out)
+    }
+
+    /// The place of object `k` with `grasp` at `pose`: the hand and arm at the grasp and the
+    /// pre-grasp ([`check_grasp`]), and the arm holding the object there, its contact with
+    /// `support` allowed.
+    fn check_place(
+        &self,
+        grasp: &Grasp,
+        k: usize,
+        pose: &Pose,
+        scene: &CollisionScene,
+        support: Support,
+    ) -> Result<ReachedGrasp, GraspRejection> {
+        let reached = check_grasp(grasp, pose, scene, self.context, None)?;
+        let object_in_tcp = grasp.tcp_in_object().ok_or(GraspRejection::Degenerate)?.inverse();
+        let object = &self.problem.objects[k];
+        let held = HeldObject::from_cloud(
+            object.id.clone(),
+            &object.cloud_in_object,
+            object_in_tcp,
+            &self.settings.obstacles,
+        )
+        .map_err(|_| GraspRejection::Degenerate)?;
+        let support_id;
+        let held_support = match support {
+            Support::Object(j) => {
+                support_id = self.problem.objects[j].id.clone();
+                Some(HeldSupport::Obstacle(&support_id))
+            }
+            _ => Some(HeldSupport::Table),
+        };
+        let options = CheckOptions {
+            ignore_obstacles: &[],
+            held_support,
+        };
+        let width = grasp.width();
+        self.context
+            .collision
+            .check_with(&reached.grasp_joints, width, Some(&held), scene, &options)
+            .map_err(|collision| GraspRejection::Arm {
+                stage: crate::grasp::Stage::Grasp,
+                collision,
+            })?;
+        // Lifted by the pre-grasp distance, the held object touches nothing.
+        self.context
+            .collision
+            .check_with(
+                &reached.pregrasp_joints,
+                width,
+                Some(&held),
+                scene,
+                &CheckOptions::default(),
+            )
+            .map_err(|collision| GraspRejection::Arm {
+                stage: crate::grasp::Stage::PreGrasp,
+                collision,
+            })?;
+        Ok(reached)
+    }
+
+    /// Whether `node` is a goal: the target rests and its target grasp is valid there (the
+    /// reached grasp), or the target grasp's first rejection.
+    pub fn goal(&self, node: &Node) -> Result<Result<ReachedGrasp, GraspRejection>, PlanError> {
+        if node.in_hand {
+            return Ok(Err(GraspRejection::Degenerate));
+        }
+        let t = self.problem.target;
+        let scene = self.scene_without(node, t)?;
+        let result = check_grasp(
+            &self.problem.target_grasp,
+            &self.pose(t, node.poses[t]),
+            &scene,
+            self.context,
+            None,
+        );
+        let mut counters = self.counters.borrow_mut();
+        counters.goal_tests += 1;
+        if let Err(r) = &result {
+            *counters
+                .goal_rejections
+                .entry(rejection_name(r).to_string())
+                .or_default() += 1;
+        }
+        Ok(result)
+    }
+
+    /// The configuration the arm is in at the start: at the in-hand grasp for an in-hand start,
+    /// else the context's home.
+    pub fn start_joints(&self) -> Joints {
+        if let Start::InHand { grasp } = self.problem.start {
+            let t = self.problem.target;
+            let scene = CollisionScene {
+                table_height: self.problem.table_height,
+                ..CollisionScene::default()
+            };
+            if let Ok(r) = check_grasp(&grasp, &self.problem.initial.poses[t], &scene, self.context, None) {
+                return r.grasp_joints;
+            }
+        }
+        self.context.home
+    }
+}
+
+/// A short name of a rejection's kind, for counters.
+pub fn rejection_name(r: &GraspRejection) -> &'static str {
+    match r {
+        GraspRejection::Degenerate => "degenerate",
+        GraspRejection::TooWide { .. } => "too_wide",
+        GraspRejection::OwnCloud { .. } => "own_cloud",
+        GraspRejection::Gripper { .. } => "gripper",
+        GraspRejection::Unreachable { .. } => "unreachable",
+        GraspRejection::Arm { .. } => "arm",
+    }
+}

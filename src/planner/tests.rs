@@ -1,0 +1,308 @@
+//! Planner tests on boxes, with a placer that puts a box face-down on a support: what any
+//! stable-placement predictor should propose for a box, without the networks' cost.
+
+use super::graph::Support;
+use super::*;
+use crate::geometry::{Frame, PointCloud, Pose};
+use crate::grasp::antipodal::tests::box_cloud;
+use crate::grasp::{Grasp, GraspContext, check_grasp};
+use crate::placement::{PlacementError, PlacementQuery, Placer, ScoredPlacement};
+use crate::robot::obstacles::CollisionScene;
+use crate::seed::Rng;
+use nalgebra::{Point3, Translation3, UnitQuaternion, Vector3};
+
+/// Places the object with each of its six box faces down (four yaws each) on the support's top,
+/// centred over the support's points; every placement scores 0.9.
+struct FaceDownPlacer;
+
+impl Placer for FaceDownPlacer {
+    fn name(&self) -> &'static str {
+        "face-down"
+    }
+
+    fn place(&self, query: &PlacementQuery, n: usize, _rng: &mut Rng) -> Result<Vec<ScoredPlacement>, PlacementError> {
+        let centroid = |c: &PointCloud| {
+            c.points
+                .iter()
+                .fold(Vector3::zeros(), |s, p| s + p.coords.cast::<f64>())
+                / c.len() as f64
+        };
+        let (o, s) = (centroid(&query.object), centroid(&query.support));
+        let top = query
+            .support
+            .points
+            .iter()
+            .map(|p| p.z as f64)
+            .fold(f64::NEG_INFINITY, f64::max);
+        let tilts = [
+            UnitQuaternion::identity(),
+            UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::FRAC_PI_2),
+            UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI),
+            UnitQuaternion::from_axis_angle(&Vector3::x_axis(), -std::f64::consts::FRAC_PI_2),
+            UnitQuaternion::from_axis_angle(&Vector3::y_axis(), std::f64::consts::FRAC_PI_2),
+            UnitQuaternion::from_axis_angle(&Vector3::y_axis(), -std::f64::consts::FRAC_PI_2),
+        ];
+        let mut out = Vec::new();
+        for tilt in tilts {
+            for yaw in 0..4 {
+                let r = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw as f64 * std::f64::consts::FRAC_PI_2)
+                    * tilt;
+                let lowest = query
+                    .object
+                    .points
+                    .iter()
+                    .map(|p| (r * (p.coords.cast::<f64>() - o)).z)
+                    .fold(f64::INFINITY, f64::min);
+                // Rotate about the object's centroid, then bring it over the support, resting on top.
+                let t = Translation3::from(Vector3::new(s.x, s.y, top - lowest + 0.001)) * r * Translation3::from(-o);
+                out.push(ScoredPlacement {
+                    placement: Pose::from_parts(t.translation, t.rotation),
+                    score: 0.9,
+                });
+            }
+        }
+        out.truncate(n);
+        Ok(out)
+    }
+}
+
+/// A 4 × 6 × 10 cm box (half extents 2, 3, 5 cm) held in the hand 15 cm above the table with a
+/// top-down pinch across its x.
+fn held_box() -> (Observation, Grasp) {
+    let pose = Pose::translation(0.0, 0.1, 0.15);
+    let cloud = box_cloud([0.02, 0.03, 0.05], 0.005).transformed(&pose, Frame::world());
+    let observation = Observation {
+        table_height: 0.0,
+        objects: vec![ObservedObject {
+            id: "box".into(),
+            cloud,
+            pose_estimate: pose,
+        }],
+    };
+    let g0 = Grasp {
+        p: Point3::new(-0.02, 0.0, 0.0),
+        q: Point3::new(0.02, 0.0, 0.0),
+        approach: -Vector3::z(),
+        depth: 0.0,
+        quality: 1.0,
+    };
+    (observation, g0)
+}
+
+/// A top-down pinch across the box's y near its top (object frame).
+fn top_pinch() -> Grasp {
+    Grasp {
+        p: Point3::new(0.0, -0.03, 0.03),
+        q: Point3::new(0.0, 0.03, 0.03),
+        approach: -Vector3::z(),
+        depth: 0.0,
+        quality: 1.0,
+    }
+}
+
+fn settings() -> PlannerSettings {
+    PlannerSettings {
+        proposals: 24,
+        placements_per_support: 24,
+        ..PlannerSettings::default()
+    }
+}
+
+#[test]
+fn a_box_held_from_above_is_put_down_once_and_regrasped() {
+    let (observation, g0) = held_box();
+    let task = Task {
+        target: "box".into(),
+        target_grasp: top_pinch(),
+        start: Start::InHand { grasp: g0 },
+    };
+    let context = GraspContext::default_2f85();
+    let problem = Problem::new(&observation, &task, context.max_width()).unwrap();
+    let planner = Planner::new(problem, settings(), &FaceDownPlacer, &context).unwrap();
+    let (plan, stats) = plan::plan(&planner, SearchKind::BestFirst).unwrap();
+    let plan = plan.unwrap_or_else(|e| panic!("{e}; {stats:?}"));
+    // In the hand the target grasp is never a goal: one placement is needed, and one suffices.
+    assert_eq!(plan.steps.len(), 1, "{plan:#?}");
+    let step = &plan.steps[0];
+    assert_eq!(step.grasp, g0, "the first place keeps the start grasp");
+    assert!(step.pick_joints.is_none());
+    assert_eq!(step.support, "table");
+    // The placement rests on the table and the target grasp is valid there, checked afresh.
+    assert!((step.to.translation.z - 0.0).abs() < 0.06, "{:?}", step.to);
+    let reached = check_grasp(&top_pinch(), &step.to, &CollisionScene::default(), &context, None).unwrap();
+    assert_eq!(reached.grasp_joints, plan.final_joints);
+    // Deterministic: the same problem gives the same plan.
+    let planner = Planner::new(
+        Problem::new(&observation, &task, context.max_width()).unwrap(),
+        settings(),
+        &FaceDownPlacer,
+        &context,
+    )
+    .unwrap();
+    let (again, _) = plan::plan(&planner, SearchKind::BestFirst).unwrap();
+    assert_eq!(again.unwrap(), plan);
+    // The JSON names every step's joints.
+    let json = plan.to_json(&stats);
+    assert_eq!(json["steps"][0]["object"], "box");
+    assert_eq!(json["steps"][0]["place_joints"].as_array().map(Vec::len), Some(6));
+}
+
+#[test]
+fn a_grasp_from_below_needs_the_box_turned_over_and_a_step_limit_says_why_not() {
+    let (observation, g0) = held_box();
+    // Approaching along the box's +z: from below while it stands as observed.
+    let from_below = Grasp {
+        approach: Vector3::z(),
+        ..top_pinch()
+    };
+    let task = Task {
+        target: "box".into(),
+        target_grasp: from_below,
+        start: Start::InHand { grasp: g0 },
+    };
+    let context = GraspContext::default_2f85();
+    let limited = PlannerSettings {
+        max_steps: 1,
+        ..settings()
+    };
+    let problem = Problem::new(&observation, &task, context.max_width()).unwrap();
+    let planner = Planner::new(problem, limited, &FaceDownPlacer, &context).unwrap();
+    let (plan, stats) = plan::plan(&planner, SearchKind::BestFirst).unwrap();
+    // With G0 the box can only be set down upright (G0 would come from below otherwise), and
+    // upright the target grasp comes from below: no one-step plan.
+    match plan {
+        Err(NoPlan::TargetGraspUnreachable { goal_tests, .. }) => assert!(goal_tests >= 1, "{stats:?}"),
+        other => panic!("expected an unreachable target grasp, got {other:?}"),
+    }
+    assert!(stats.counters.edges_valid >= 1);
+
+    // Without the limit: set it down upright with G0, lay it on its side with a grasp from
+    // above-aside, then turn it upside down the same way. Each step can turn it by a quarter at
+    // most (the approach must come from above at both ends), so three steps are the fewest.
+    let problem = Problem::new(&observation, &task, context.max_width()).unwrap();
+    let planner = Planner::new(problem, settings(), &FaceDownPlacer, &context).unwrap();
+    let (plan, stats) = plan::plan(&planner, SearchKind::BestFirst).unwrap();
+    let plan = plan.unwrap_or_else(|e| panic!("{e}; {stats:?}"));
+    assert_eq!(plan.steps.len(), 3, "{plan:#?}");
+    let table = CollisionScene::default();
+    for (i, step) in plan.steps.iter().enumerate() {
+        if i > 0 {
+            assert!(
+                check_grasp(&step.grasp, &step.from, &table, &context, None).is_ok(),
+                "step {i} pick"
+            );
+        }
+        assert!(
+            check_grasp(&step.grasp, &step.to, &table, &context, None).is_ok(),
+            "step {i} place"
+        );
+        assert_eq!(step.arrangement, vec![step.to]);
+    }
+    let last = plan.steps[2].to;
+    assert!(
+        (last.rotation * Vector3::z()).z < -0.99,
+        "upside down at the end: {last:?}"
+    );
+    assert!(check_grasp(&from_below, &last, &table, &context, None).is_ok());
+    // Depth-first also finds a plan, never a shorter one.
+    let (dfs, _) = plan::plan(&planner, SearchKind::DepthFirst).unwrap();
+    assert!(dfs.unwrap().steps.len() >= 3);
+}
+
+#[test]
+fn a_box_resting_beside_another_can_be_planned_and_supports_are_offered() {
+    // Two boxes on the table; the target rests, so other objects may move.
+    let a = Pose::translation(0.0, 0.0, 0.05);
+    let b = Pose::translation(0.0, -0.18, 0.05);
+    let cloud = |pose: &Pose| box_cloud([0.02, 0.03, 0.05], 0.005).transformed(pose, Frame::world());
+    let observation = Observation {
+        table_height: 0.0,
+        objects: vec![
+            ObservedObject {
+                id: "a".into(),
+                cloud: cloud(&a),
+                pose_estimate: a,
+            },
+            ObservedObject {
+                id: "b".into(),
+                cloud: cloud(&b),
+                pose_estimate: b,
+            },
+        ],
+    };
+    let task = Task {
+        target: "a".into(),
+        target_grasp: top_pinch(),
+        start: Start::Resting,
+    };
+    let context = GraspContext::default_2f85();
+    let problem = Problem::new(&observation, &task, context.max_width()).unwrap();
+    let planner = Planner::new(problem, settings(), &FaceDownPlacer, &context).unwrap();
+    let start = planner.start();
+    assert_eq!(
+        planner.supports_for(&start, 0),
+        vec![
+            Support::Table(0),
+            Support::Table(1),
+            Support::Table(2),
+            Support::Object(1)
+        ]
+    );
+    // The target grasp is valid where the box already stands: a plan of no steps.
+    let (plan, _) = plan::plan(&planner, SearchKind::BestFirst).unwrap();
+    assert!(plan.unwrap().steps.is_empty());
+}
+
+#[test]
+fn bad_tasks_are_named_errors() {
+    let (observation, g0) = held_box();
+    let context = GraspContext::default_2f85();
+    let task = |target: &str, target_grasp: Grasp| Task {
+        target: target.into(),
+        target_grasp,
+        start: Start::InHand { grasp: g0 },
+    };
+    let err = Problem::new(&observation, &task("mug", top_pinch()), context.max_width()).unwrap_err();
+    assert!(matches!(err, PlanError::UnknownObject { .. }), "{err}");
+    assert!(
+        err.to_string().contains("`mug`") && err.to_string().contains("box"),
+        "{err}"
+    );
+    let wide = Grasp {
+        p: Point3::new(-0.06, 0.0, 0.0),
+        q: Point3::new(0.06, 0.0, 0.0),
+        ..top_pinch()
+    };
+    let err = Problem::new(&observation, &task("box", wide), context.max_width()).unwrap_err();
+    assert!(
+        matches!(
+            err,
+            PlanError::BadGrasp {
+                what: "target grasp",
+                ..
+            }
+        ),
+        "{err}"
+    );
+    let empty = Observation {
+        table_height: 0.0,
+        objects: Vec::new(),
+    };
+    assert!(matches!(
+        Problem::new(&empty, &task("box", top_pinch()), context.max_width()),
+        Err(PlanError::EmptyObservation)
+    ));
+    let mut sparse = observation.clone();
+    sparse.objects[0].cloud.points.truncate(3);
+    let err = Problem::new(&sparse, &task("box", top_pinch()), context.max_width()).unwrap_err();
+    assert!(err.to_string().contains("3 points"), "{err}");
+    let problem = Problem::new(&observation, &task("box", top_pinch()), context.max_width()).unwrap();
+    let bad = PlannerSettings {
+        threshold: 1.5,
+        ..PlannerSettings::default()
+    };
+    assert!(matches!(
+        Planner::new(problem, bad, &FaceDownPlacer, &context),
+        Err(PlanError::BadSetting { field: "threshold", .. })
+    ));
+}
