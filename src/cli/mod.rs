@@ -12,6 +12,7 @@ mod judge;
 mod motion;
 mod observed;
 mod place;
+mod plan;
 mod render;
 mod shapes;
 mod train;
@@ -46,6 +47,8 @@ enum Command {
     Eval(eval::EvalArgs),
     /// Synthesise grasps on an object's partial cloud in a scene.
     Grasps(grasps::GraspsArgs),
+    /// Plan a regrasp (pick-and-place steps to a target grasp) in a scene for a task.
+    Plan(plan::PlanArgs),
     /// Plan a collision-free timed joint motion to a TCP pose in a scene, for inspection.
     Motion(motion::MotionArgs),
     /// Train the classical baselines' models (the Jiang et al. SVM).
@@ -79,6 +82,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Place(args) => place::run(args),
         Command::Eval(args) => eval::run(args),
         Command::Grasps(args) => grasps::run(args),
+        Command::Plan(args) => plan::run(args),
         Command::Motion(args) => motion::run(args),
         Command::Train(args) => train::run(args),
     }

@@ -43,6 +43,13 @@ pub struct PlannerSettings {
     pub table_patch: f64,
     /// Spacing of a table patch's points, m. Default 0.01.
     pub table_spacing: f64,
+    /// How far above a predicted placement the hand lets go, m: the place is checked there and
+    /// the object drops the rest of the way (a placement predicted a hair too low would
+    /// otherwise put the fingertips into the table). Default 0.005; valid [0, 0.05].
+    pub release_height: f64,
+    /// Goal tolerance: the target grasp counts as valid when it is with the TCP raised by up to
+    /// this much (world z), m, tried in 1 mm steps. Default 0.004; valid [0, 0.02].
+    pub goal_lift: f64,
     /// Whether objects other than the target may be moved. Default true.
     pub move_others: bool,
     /// Most pick-and-place steps in a plan. Default 4.
@@ -68,6 +75,8 @@ impl Default for PlannerSettings {
             table_regions: vec![[0.0, 0.0], [0.0, 0.18], [0.0, -0.18]],
             table_patch: 0.3,
             table_spacing: 0.01,
+            release_height: 0.005,
+            goal_lift: 0.004,
             move_others: true,
             max_steps: 4,
             max_nodes: 200,
@@ -108,6 +117,12 @@ impl PlannerSettings {
                 "0.002 m <= value <= table_patch",
             ));
         }
+        if !(0.0..=0.05).contains(&self.release_height) {
+            return Err(bad("release_height", self.release_height, "0 <= value <= 0.05 m"));
+        }
+        if !(0.0..=0.02).contains(&self.goal_lift) {
+            return Err(bad("goal_lift", self.goal_lift, "0 <= value <= 0.02 m"));
+        }
         if let Some(r) = self.table_regions.iter().find(|r| !r.iter().all(|v| v.is_finite())) {
             return Err(bad("table_regions", r[0], "finite (x, y) centres"));
         }
@@ -123,6 +138,9 @@ impl PlannerSettings {
         Ok(())
     }
 }
+
+/// Step of the goal tolerance's TCP lift, m.
+const GOAL_LIFT_STEP: f64 = 0.001;
 
 /// Index of a pose in an object's pose table.
 pub type PoseId = usize;
@@ -184,6 +202,8 @@ pub struct Counters {
     pub edges_checked: usize,
     /// Edges found valid.
     pub edges_valid: usize,
+    /// Candidate edges refused, by the first rejection of the place (`gripper`, `arm`, ...).
+    pub edge_rejections: std::collections::BTreeMap<String, usize>,
     /// Goal tests run.
     pub goal_tests: usize,
     /// Goal tests failed, by the target grasp's first rejection (`unreachable`, `gripper`, ...).
@@ -441,14 +461,23 @@ impl<'a> Planner<'a> {
             .collect();
         let mut out = Vec::new();
         for (to, score) in self.placements(node, k, support)? {
-            let pose = self.pose(k, to);
+            // The hand lets go a little above the predicted pose; the object drops onto it.
+            let pose = Pose::translation(0.0, 0.0, self.settings.release_height) * self.pose(k, to);
             for (g, pick) in grasps.iter().zip(&picks) {
                 if !in_hand && pick.is_none() {
                     continue;
                 }
                 self.counters.borrow_mut().edges_checked += 1;
-                let Ok(place) = self.check_place(g, k, &pose, &scene, support) else {
-                    continue;
+                let place = match self.check_place(g, k, &pose, &scene, support) {
+                    Ok(place) => place,
+                    Err(r) => {
+                        let mut counters = self.counters.borrow_mut();
+                        *counters
+                            .edge_rejections
+                            .entry(rejection_name(&r).to_string())
+                            .or_default() += 1;
+                        continue;
+                    }
                 };
                 self.counters.borrow_mut().edges_valid += 1;
                 let mut next = node.clone();
@@ -539,13 +568,21 @@ impl<'a> Planner<'a> {
         }
         let t = self.problem.target;
         let scene = self.scene_without(node, t)?;
-        let result = check_grasp(
-            &self.problem.target_grasp,
-            &self.pose(t, node.poses[t]),
-            &scene,
-            self.context,
-            None,
-        );
+        let pose = self.pose(t, node.poses[t]);
+        // Within the tolerance: the TCP may sit up to `goal_lift` higher than the grasp says (a
+        // predicted pose is a few millimetres off; a pinch a little higher still holds).
+        let steps = (self.settings.goal_lift / GOAL_LIFT_STEP).round() as usize;
+        let mut result = Err(GraspRejection::Degenerate);
+        for i in 0..=steps {
+            let raised = Pose::translation(0.0, 0.0, i as f64 * GOAL_LIFT_STEP) * pose;
+            let r = check_grasp(&self.problem.target_grasp, &raised, &scene, self.context, None);
+            if i == 0 || r.is_ok() {
+                result = r;
+            }
+            if result.is_ok() {
+                break;
+            }
+        }
         let mut counters = self.counters.borrow_mut();
         counters.goal_tests += 1;
         if let Err(r) = &result {

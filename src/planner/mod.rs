@@ -3,7 +3,8 @@
 //! model finds stable, searched for an arrangement where the target grasp is valid.
 //!
 //! **Owns:** the problem types ([`problem`]), the lazily built graph and its checks
-//! ([`graph`]), the searches ([`search`]) and the [`Plan`] ([`plan`]). **Must not touch:**
+//! ([`graph`]), the searches ([`search`]), the [`Plan`] ([`plan`]) and task files
+//! ([`task_file`]). **Must not touch:**
 //! meshes or physics (it sees partial clouds only; plans are verified elsewhere), sockets, the
 //! placement networks' internals (it calls a [`crate::placement::Placer`]).
 //!
@@ -23,11 +24,13 @@ pub mod graph;
 pub mod plan;
 pub mod problem;
 pub mod search;
+pub mod task_file;
 
 pub use graph::{Planner, PlannerSettings};
 pub use plan::{PickPlace, Plan};
 pub use problem::{Arrangement, Observation, ObservedObject, Problem, Start, Task};
 pub use search::{NoPlan, SearchKind, SearchStats};
+pub use task_file::{TaskFileError, load_task};
 
 /// Why a problem could not be planned (bad input; "no plan" is [`NoPlan`]).
 #[derive(Debug, thiserror::Error)]

@@ -1,0 +1,176 @@
+//! `regrasp plan`: plans a regrasp in a scene file for a task file, from what the scene's
+//! cameras see, with the learned placement.
+//!
+//! **Owns:** the command's arguments, scene → observation (rendered clouds, the scene poses as
+//! pose estimates), the plan file and the printed steps. **Must not touch:** the planner's
+//! internals; meshes beyond rendering them.
+
+use super::bad_input;
+use anyhow::Context as _;
+use regrasp::grasp::GraspContext;
+use regrasp::placement::cem::CemSettings;
+use regrasp::placement::learned::LearnedPlacer;
+use regrasp::placement::models::{Backend, ModelSettings, model_dir};
+use regrasp::planner::plan::plan;
+use regrasp::planner::{Observation, ObservedObject, Planner, PlannerSettings, Problem, SearchKind, load_task};
+use regrasp::sim::camera::DepthCamera;
+use regrasp::sim::observe::SceneObservation;
+use regrasp::sim::scene::Scene;
+use std::path::PathBuf;
+
+/// Arguments of `regrasp plan`.
+#[derive(clap::Args, Debug)]
+pub struct PlanArgs {
+    /// The scene (TOML, docs/camera.md); it is only rendered: the planner sees its cameras'
+    /// clouds, and the scene poses as the objects' pose estimates.
+    #[arg(long)]
+    scene: PathBuf,
+    /// The task (TOML, docs/planner.md): target object, target grasp, optional start grasp.
+    #[arg(long)]
+    task: PathBuf,
+    /// The search: best-first (fewest steps, then least motion) or dfs (the paper's).
+    #[arg(long, default_value = "best-first")]
+    search: SearchKind,
+    /// Base seed: camera noise and every placement query.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Most pick-and-place steps.
+    #[arg(long, default_value_t = PlannerSettings::default().max_steps)]
+    max_steps: usize,
+    /// Most nodes expanded.
+    #[arg(long, default_value_t = PlannerSettings::default().max_nodes)]
+    max_nodes: usize,
+    /// Wall-clock budget of the search, s.
+    #[arg(long, default_value_t = PlannerSettings::default().time_budget_s)]
+    time_budget: f64,
+    /// Placements proposed per query (the paper: 128).
+    #[arg(long, default_value_t = PlannerSettings::default().proposals)]
+    proposals: usize,
+    /// Only the target may be moved (no support moves).
+    #[arg(long)]
+    target_only: bool,
+    /// Model folder; default `$REGRASP_MODELS`, else the crate's `models/`.
+    #[arg(long)]
+    models: Option<PathBuf>,
+    /// Inference back end: tract, or ort (a build with `--features ort`).
+    #[arg(long, default_value = "tract")]
+    backend: Backend,
+    /// The plan (JSON).
+    #[arg(long)]
+    out: PathBuf,
+}
+
+/// The observation of a scene file: each object's fused partial cloud from the scene's cameras
+/// (noise seeded by `seed`), with the scene pose as its pose estimate.
+pub fn observe(scene: &Scene, seed: u64) -> anyhow::Result<Observation> {
+    let seen = SceneObservation::render(scene, &DepthCamera::d435(), seed, "plan/observe").map_err(bad_input)?;
+    let table_height = seen
+        .table_height
+        .ok_or_else(|| bad_input(anyhow::anyhow!("{}: the scene has no table", scene.path.display())))?;
+    let objects = scene
+        .objects
+        .iter()
+        .zip(seen.objects)
+        .map(|(o, (id, cloud))| ObservedObject {
+            id,
+            cloud,
+            pose_estimate: o.object_in_world,
+        })
+        .collect();
+    Ok(Observation { table_height, objects })
+}
+
+/// Runs the command.
+pub fn run(args: PlanArgs) -> anyhow::Result<()> {
+    let scene = Scene::load(&args.scene).map_err(bad_input)?;
+    let task = load_task(&args.task).map_err(bad_input)?;
+    let observation = observe(&scene, args.seed)?;
+    let context = GraspContext::default_2f85();
+    let problem = Problem::new(&observation, &task, context.max_width()).map_err(bad_input)?;
+    let settings = PlannerSettings {
+        max_steps: args.max_steps,
+        max_nodes: args.max_nodes,
+        time_budget_s: args.time_budget,
+        proposals: args.proposals,
+        move_others: !args.target_only,
+        seed: args.seed,
+        ..PlannerSettings::default()
+    };
+    let model_settings = ModelSettings {
+        backend: args.backend,
+        ..ModelSettings::default()
+    };
+    let placer = LearnedPlacer::load(
+        &model_dir(args.models.as_deref()),
+        &model_settings,
+        CemSettings::default(),
+    )
+    .map_err(bad_input)?;
+    let planner = Planner::new(problem, settings, &placer, &context).map_err(bad_input)?;
+    eprintln!(
+        "planning: {} objects observed ({}), target `{}`, seed {}",
+        observation.objects.len(),
+        observation
+            .objects
+            .iter()
+            .map(|o| format!("{} {} pts", o.id, o.cloud.len()))
+            .collect::<Vec<_>>()
+            .join(", "),
+        task.target,
+        args.seed
+    );
+    let (found, stats) = plan(&planner, args.search)?;
+    let json = match &found {
+        Ok(p) => p.to_json(&stats),
+        Err(no) => {
+            serde_json::json!({ "search": args.search, "no_plan": no.to_string(), "reason": no, "stats": stats })
+        }
+    };
+    if let Some(dir) = args.out.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    }
+    std::fs::write(&args.out, serde_json::to_string_pretty(&json)? + "\n")
+        .with_context(|| format!("cannot write {}", args.out.display()))?;
+    let c = &stats.counters;
+    eprintln!(
+        "searched {:.2} s: {} nodes expanded, {} placement queries ({} placements accepted), {} of {} edges valid",
+        stats.seconds, stats.nodes_expanded, c.placement_queries, c.placements_accepted, c.edges_valid, c.edges_checked
+    );
+    match found {
+        Ok(p) => {
+            println!(
+                "plan: {} pick-and-place steps, motion {:.2} rad",
+                p.steps.len(),
+                p.motion_cost
+            );
+            for (i, s) in p.steps.iter().enumerate() {
+                let t = s.to.translation.vector;
+                println!(
+                    "  {}. {} {} → on {} at ({:.3}, {:.3}, {:.3}) (score {:.2})",
+                    i + 1,
+                    if s.pick_joints.is_some() {
+                        "pick"
+                    } else {
+                        "from the hand:"
+                    },
+                    s.object,
+                    s.support,
+                    t.x,
+                    t.y,
+                    t.z,
+                    s.score
+                );
+            }
+            println!(
+                "  then grasp {} with the target grasp; wrote {}",
+                p.target,
+                args.out.display()
+            );
+            Ok(())
+        }
+        Err(no) => {
+            println!("no plan: {no}; wrote {}", args.out.display());
+            Err(anyhow::anyhow!("no plan: {no}"))
+        }
+    }
+}
