@@ -1,12 +1,13 @@
-//! The front door: `regrasp demo` runs on the embedded scene and writes files a viewer can open.
+//! The front door: `regrasp demo` runs the paper's Figure 1 on the embedded scene (the spoon held
+//! by its bowl, to be taken by the handle) and writes files a viewer can open.
 
 use std::process::Command;
 
 #[test]
-fn demo_runs_end_to_end_and_writes_the_scene_clouds_and_verdicts() {
+fn demo_plans_the_regrasp_judges_its_placements_and_writes_the_files() {
     let dir = tempfile::tempdir().unwrap();
     let out = Command::new(env!("CARGO_BIN_EXE_regrasp"))
-        .args(["demo", "--placements", "12", "--trials", "1", "--seed", "3", "--out"])
+        .args(["demo", "--trials", "1", "--seed", "3", "--out"])
         .arg(dir.path())
         .output()
         .unwrap();
@@ -16,25 +17,18 @@ fn demo_runs_end_to_end_and_writes_the_scene_clouds_and_verdicts() {
         "{stdout}\n{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let total = stdout
-        .lines()
-        .find(|l| l.trim_start().starts_with("total"))
-        .unwrap_or_default();
-    assert_eq!(
-        total.split_whitespace().collect::<Vec<_>>(),
-        ["total", "12"],
-        "{stdout}"
-    );
-    assert!(
-        stdout.contains("the scene's own placement (the spoon leaning in the mug): stable"),
-        "{stdout}"
-    );
+    // At least the one place the in-hand start forces, each placement judged in physics.
+    let steps = stdout.lines().filter(|l| l.contains("; in physics: ")).count();
+    assert!(steps >= 1, "{stdout}");
+    assert!(stdout.contains("1. place from the hand: the spoon"), "{stdout}");
     for file in [
         "scene/mug.obj",
         "scene/spoon.obj",
         "mug_cloud.ply",
         "spoon_cloud.ply",
         "views/front/depth.png",
+        "arrangements/step_1/spoon.obj",
+        "arrangements/step_1/mug_cloud.ply",
     ] {
         let path = dir.path().join(file);
         assert!(
@@ -43,12 +37,13 @@ fn demo_runs_end_to_end_and_writes_the_scene_clouds_and_verdicts() {
             path.display()
         );
     }
-    let records: Vec<serde_json::Value> =
-        serde_json::from_str(&std::fs::read_to_string(dir.path().join("placements.json")).unwrap()).unwrap();
-    assert_eq!(records.len(), 12);
-    // Every pose written can be fed back to `regrasp judge`: 16 finite numbers.
-    for r in &records {
-        let m = r["object_in_support"].as_array().unwrap();
+    let plan: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("plan.json")).unwrap()).unwrap();
+    let json_steps = plan["steps"].as_array().unwrap();
+    assert_eq!(json_steps.len(), steps);
+    // Every pose written is a 4 × 4 row-major matrix of finite numbers.
+    for s in json_steps {
+        let m = s["to"].as_array().unwrap();
         assert_eq!(m.len(), 16);
         assert!(m.iter().all(|v| v.as_f64().is_some_and(f64::is_finite)));
     }

@@ -1,45 +1,60 @@
-//! `regrasp demo`: the foundation end to end on the embedded spoon-and-mug scene. It renders the
-//! scene with the virtual D435, samples random placements of the spoon on the mug (the paper's
-//! Random baseline), judges each in physics with robust labels, prints a summary table, and writes
-//! the scene, the clouds and the stable placements as files a viewer can open.
+//! `regrasp demo`: the paper's Figure 1 on the embedded simulated cell. The robot holds a spoon by
+//! its bowl; the next task needs it by the handle. The demo renders the scene with the virtual
+//! D435, plans the regrasp from the rendered clouds with the learned placement and the UR5's
+//! checks, prints the steps, judges every planned placement in physics on the true meshes, and
+//! writes the scene, the clouds, the plan and every intermediate arrangement as files a viewer
+//! can open.
 //!
-//! **Owns:** the demo's arguments, its output layout under `--out` and its summary table.
-//! **Must not touch:** the judge, camera and shape internals; it calls their public APIs on the
-//! embedded scene `config/scenes/spoon-in-mug.toml`. **Main types:** `DemoArgs`.
+//! **Owns:** the demo's arguments, its output layout under `--out` and its printout. **Must not
+//! touch:** the planner, judge, camera and shape internals; it calls their public APIs on the
+//! embedded scene `config/scenes/spoon-in-hand.toml` and task `config/tasks/spoon-by-handle.toml`.
+//! **Main types:** `DemoArgs`.
 
 use anyhow::{Context, bail};
-use regrasp::dataset::sampling::{SamplingSettings, random_pose};
 use regrasp::geometry::ply::{CloudAttributes, write_cloud_ply};
-use regrasp::geometry::{Pose, pose_to_row_major};
+use regrasp::geometry::{Frame, PointCloud, Pose};
+use regrasp::grasp::GraspContext;
+use regrasp::placement::cem::CemSettings;
+use regrasp::placement::learned::LearnedPlacer;
+use regrasp::placement::models::{ModelSettings, model_dir};
+use regrasp::planner::plan::plan;
+use regrasp::planner::task_file::parse_task;
+use regrasp::planner::{Observation, ObservedObject, Planner, PlannerSettings, Problem, SearchKind};
 use regrasp::seed;
 use regrasp::shapes::{Shape, TriangleMesh, write_obj};
 use regrasp::sim::camera::{DepthCamera, RenderScene};
 use regrasp::sim::judge::{Reason, StabilityJudge};
+use regrasp::sim::observe::table_height;
 use regrasp::sim::scene::Scene;
 use regrasp::sim::settings::JudgeSettings;
-use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-/// The embedded default scene: a test-split spoon leaning in a test-split mug, three cameras.
-const SCENE_TOML: &str = include_str!("../../config/scenes/spoon-in-mug.toml");
-const SCENE_PATH: &str = "config/scenes/spoon-in-mug.toml";
+/// The embedded default scene: a test-split spoon held above the table beside a test-split mug.
+const SCENE_TOML: &str = include_str!("../../config/scenes/spoon-in-hand.toml");
+const SCENE_PATH: &str = "config/scenes/spoon-in-hand.toml";
+/// The embedded task: from the bowl grasp to a grasp across the handle.
+const TASK_TOML: &str = include_str!("../../config/tasks/spoon-by-handle.toml");
+const TASK_PATH: &str = "config/tasks/spoon-by-handle.toml";
 
 /// Arguments of `regrasp demo`.
 #[derive(clap::Args, Debug)]
 pub struct DemoArgs {
-    /// Output folder for the scene, clouds and placements.
+    /// Output folder for the scene, clouds, plan and arrangements.
     #[arg(long, default_value = "out/demo")]
     out: PathBuf,
-    /// Base seed of the camera noise and the sampled placements.
+    /// Base seed of the camera noise and the placement queries.
     #[arg(long, default_value_t = 1)]
     seed: u64,
-    /// Number of random placements to judge.
-    #[arg(long, default_value_t = 128)]
-    placements: usize,
-    /// Randomized physics trials per placement (robust labels; trial 0 is unperturbed).
+    /// Randomized physics trials per planned placement (trial 0 is unperturbed).
     #[arg(long, default_value_t = 3)]
     trials: usize,
+    /// The search: best-first or dfs.
+    #[arg(long, default_value = "best-first")]
+    search: SearchKind,
+    /// Model folder; default `$REGRASP_MODELS`, else the crate's `models/`.
+    #[arg(long)]
+    models: Option<PathBuf>,
 }
 
 /// Runs the demo.
@@ -50,21 +65,19 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
         )));
     }
     let scene = Scene::parse(SCENE_TOML, Path::new(SCENE_PATH)).context("embedded demo scene")?;
+    let task = parse_task(TASK_TOML, Path::new(TASK_PATH)).context("embedded demo task")?;
     let shapes = scene.build_shapes().context("building the demo scene's shapes")?;
-    let find = |id: &str| scene.objects.iter().position(|o| o.id == id);
-    let (Some(mug_at), Some(spoon_at)) = (find("mug"), find("spoon")) else {
-        bail!("{SCENE_PATH}: the demo scene needs objects `mug` and `spoon`");
+    let Some(table_z) = table_height(scene.table) else {
+        bail!("{SCENE_PATH}: the demo scene needs a table");
     };
-    let (mug, spoon) = (&shapes[mug_at], &shapes[spoon_at]);
-    let mug_in_world = scene.objects[mug_at].object_in_world;
     std::fs::create_dir_all(&args.out).with_context(|| format!("cannot create {}", args.out.display()))?;
     println!("regrasp demo · seed {} · output {}", args.seed, args.out.display());
     println!(
-        "scene: {} on the table, {} leaning in it ({SCENE_PATH})",
-        mug.name, spoon.name
+        "scene: {} held by its bowl above the table, {} beside it ({SCENE_PATH}); task: take it by the handle ({TASK_PATH})",
+        shapes[0].name, shapes[1].name
     );
 
-    // 1. The scene as meshes, in the world frame.
+    // 1. The scene as meshes, in the world frame (for the viewer only).
     let scene_dir = args.out.join("scene");
     std::fs::create_dir_all(&scene_dir)?;
     for (object, shape) in scene.objects.iter().zip(&shapes) {
@@ -76,7 +89,7 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
         )?;
     }
 
-    // 2. The virtual D435 views.
+    // 2. The virtual D435 views: all the planner will know of the objects.
     let posed: Vec<(&Shape, Pose)> = shapes
         .iter()
         .zip(&scene.objects)
@@ -85,9 +98,12 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
     let render_scene = RenderScene::new(&posed, scene.table).context("building the render scene")?;
     let camera = DepthCamera::d435();
     println!("\nvirtual D435 (640×480, stereo noise model)");
+    let header: Vec<String> = scene.objects.iter().map(|o| format!("{} pts", o.id)).collect();
     println!(
-        "  {:<8} {:>9} {:>11} {:>11}",
-        "camera", "valid px", "mug pts", "spoon pts"
+        "  {:<8} {:>9} {}",
+        "camera",
+        "valid px",
+        header.iter().map(|h| format!("{h:>11}")).collect::<String>()
     );
     let mut fused: Vec<Vec<nalgebra::Point3<f32>>> = vec![Vec::new(); shapes.len()];
     for (i, cam) in scene.cameras.iter().enumerate() {
@@ -101,20 +117,14 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
             ..CloudAttributes::default()
         };
         write_cloud_ply(&dir.join("cloud.ply"), &view.cloud_in_world.points, attrs)?;
-        let counts: Vec<usize> = (0..shapes.len())
+        let counts: String = (0..shapes.len())
             .map(|label| {
                 let cloud = view.cloud_of(label as i32);
                 fused[label].extend_from_slice(&cloud.points);
-                cloud.len()
+                format!("{:>11}", cloud.len())
             })
             .collect();
-        println!(
-            "  {:<8} {:>9} {:>11} {:>11}",
-            cam.name,
-            view.depth.valid_count(),
-            counts[mug_at],
-            counts[spoon_at]
-        );
+        println!("  {:<8} {:>9} {counts}", cam.name, view.depth.valid_count());
     }
     for (object, points) in scene.objects.iter().zip(&fused) {
         write_cloud_ply(
@@ -124,110 +134,142 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
         )?;
     }
 
-    // 3. Random placements of the spoon on the mug, judged with robust labels.
-    let judge = StabilityJudge::new(JudgeSettings::default());
-    let sampling = SamplingSettings::default();
-    let z_top = mug.aabb().max.z;
-    let mut rng = seed::rng(args.seed, "demo-placements", 0);
-    let poses: Vec<Pose> = (0..args.placements)
-        .map(|_| random_pose(&mut rng, z_top, &sampling))
-        .collect();
+    // 3. Plan from the clouds.
+    let observation = Observation {
+        table_height: table_z,
+        objects: scene
+            .objects
+            .iter()
+            .zip(&fused)
+            .map(|(o, points)| ObservedObject {
+                id: o.id.clone(),
+                cloud: PointCloud::new(Frame::world(), points.clone()),
+                pose_estimate: o.object_in_world,
+            })
+            .collect(),
+    };
+    let context = GraspContext::default_2f85();
+    let problem = Problem::new(&observation, &task, context.max_width()).context("the demo's problem")?;
+    let placer = LearnedPlacer::load(
+        &model_dir(args.models.as_deref()),
+        &ModelSettings::default(),
+        CemSettings::default(),
+    )
+    .map_err(super::bad_input)?;
+    let settings = PlannerSettings {
+        seed: args.seed,
+        ..PlannerSettings::default()
+    };
+    let planner = Planner::new(problem, settings, &placer, &context)?;
+    let search_name = match args.search {
+        SearchKind::BestFirst => "best-first",
+        SearchKind::DepthFirst => "depth-first",
+    };
+    println!("\nplanning ({search_name} search; learned placement on the clouds, UR5 + 2F-85 checks)");
+    let (found, stats) = plan(&planner, args.search)?;
+    let c = &stats.counters;
     println!(
-        "\njudging {} random placements of the spoon on the mug (rotation uniform on SO(3), origin in ±{:.0} cm × ±{:.0} cm × [rim, rim + {:.0} cm]), {} trial(s) each",
-        poses.len(),
-        sampling.random_half_width * 100.0,
-        sampling.random_half_width * 100.0,
-        sampling.random_height * 100.0,
-        args.trials
+        "  {:.1} s: {} nodes, {} placement queries ({} placements above 0.8), {} of {} edges valid",
+        stats.seconds, stats.nodes_expanded, c.placement_queries, c.placements_accepted, c.edges_valid, c.edges_checked
+    );
+    let plan_path = args.out.join("plan.json");
+    let found = match found {
+        Ok(p) => p,
+        Err(no) => {
+            let json = serde_json::json!({ "no_plan": no.to_string(), "reason": no, "stats": stats });
+            std::fs::write(&plan_path, serde_json::to_string_pretty(&json)? + "\n")?;
+            bail!("no plan: {no} (wrote {})", plan_path.display());
+        }
+    };
+    std::fs::write(&plan_path, serde_json::to_string_pretty(&found.to_json(&stats))? + "\n")
+        .with_context(|| format!("cannot write {}", plan_path.display()))?;
+
+    // 4. The steps, each placement judged in physics on the true meshes, and the arrangements.
+    let judge = StabilityJudge::new(JudgeSettings::default());
+    let index = |id: &str| scene.objects.iter().position(|o| o.id == id);
+    println!(
+        "\nplan: {} pick-and-place step(s), arm motion {:.2} rad",
+        found.steps.len(),
+        found.motion_cost
     );
     let started = Instant::now();
-    let mut reasons: BTreeMap<&'static str, usize> = BTreeMap::new();
-    let mut records = Vec::new();
-    let placements_dir = args.out.join("stable_placements");
-    std::fs::create_dir_all(&placements_dir)?;
-    let mut stable = 0usize;
-    for (i, pose) in poses.iter().enumerate() {
+    for (i, step) in found.steps.iter().enumerate() {
+        let k = index(&step.object).context("a planned object is not in the scene")?;
+        let (support_shape, support_in_world) = match index(&step.support) {
+            Some(j) => (Some(&shapes[j]), step.arrangement[j]),
+            None => (None, Pose::identity()),
+        };
         let verdict = judge
             .judge_robust(
-                Some(mug),
-                spoon,
-                pose,
+                support_shape,
+                &shapes[k],
+                &(support_in_world.inverse() * step.to),
                 args.trials,
                 seed::derive(args.seed, "demo-trials", i as u64),
             )
-            .with_context(|| format!("judging placement {i}"))?;
-        let nominal = verdict
-            .nominal()
-            .with_context(|| format!("judging placement {i}: no verdict"))?;
-        let last = verdict.verdicts.last().unwrap_or(nominal);
-        let label = if verdict.stable {
-            "stable"
-        } else {
-            reason_label(&last.reason)
+            .with_context(|| format!("judging step {}'s placement", i + 1))?;
+        let outcome = match verdict.deciding() {
+            _ if verdict.stable => "stable",
+            Some((_, v)) => reason_label(&v.reason),
+            None => "not judged",
         };
-        *reasons.entry(label).or_default() += 1;
-        if verdict.stable {
-            let settled_in_world = mug_in_world * nominal.settled_object_in_support;
-            let path = placements_dir.join(format!("spoon_{i:03}.obj"));
-            write_obj(
-                &path,
-                &posed_mesh(spoon, &settled_in_world),
-                &format!("placement {i}, settled, world frame"),
-            )?;
-            stable += 1;
-        }
-        records.push(serde_json::json!({
-            "index": i,
-            "object_in_support": pose_to_row_major(pose),
-            "stable": verdict.stable,
-            "reason": label,
-            "settled_object_in_support": pose_to_row_major(&nominal.settled_object_in_support),
-        }));
-    }
-    let elapsed = started.elapsed().as_secs_f64();
-    // The scene's own spoon pose, a placement made by hand, for contrast with the random ones.
-    let spoon_in_mug = mug_in_world.inverse() * scene.objects[spoon_at].object_in_world;
-    let scene_verdict = judge
-        .judge_robust(
-            Some(mug),
-            spoon,
-            &spoon_in_mug,
-            args.trials,
-            seed::derive(args.seed, "demo-trials", u64::MAX),
-        )
-        .context("judging the scene's spoon pose")?;
-    let poses_path = args.out.join("placements.json");
-    std::fs::write(&poses_path, serde_json::to_string_pretty(&records)?)
-        .with_context(|| format!("cannot write {}", poses_path.display()))?;
-
-    println!("\n  {:<22} {:>6} {:>7}", "outcome", "poses", "share");
-    for (label, n) in &reasons {
+        let t = step.to.translation.vector;
         println!(
-            "  {:<22} {:>6} {:>6.1}%",
-            label,
-            n,
-            100.0 * *n as f64 / poses.len().max(1) as f64
+            "  {}. {} the {} → on the {} at ({:.3}, {:.3}, {:.3}) m, score {:.2}; in physics: {outcome}",
+            i + 1,
+            if step.pick_joints.is_some() {
+                "pick"
+            } else {
+                "place from the hand:"
+            },
+            step.object,
+            step.support,
+            t.x,
+            t.y,
+            t.z,
+            step.score
         );
+        let dir = args.out.join("arrangements").join(format!("step_{}", i + 1));
+        std::fs::create_dir_all(&dir)?;
+        for ((object, shape), (pose, points)) in scene
+            .objects
+            .iter()
+            .zip(&shapes)
+            .zip(step.arrangement.iter().zip(&fused))
+        {
+            write_obj(
+                &dir.join(format!("{}.obj", object.id)),
+                &posed_mesh(shape, pose),
+                &format!("{} after step {}, world frame", shape.name, i + 1),
+            )?;
+            // The observed cloud carried along with its object.
+            let moved = *pose * object.object_in_world.inverse();
+            let cloud: Vec<_> = points.iter().map(|p| (moved * p.cast::<f64>()).cast::<f32>()).collect();
+            write_cloud_ply(
+                &dir.join(format!("{}_cloud.ply", object.id)),
+                &cloud,
+                CloudAttributes::default(),
+            )?;
+        }
     }
-    println!("  {:<22} {:>6}", "total", poses.len());
     println!(
-        "\n{stable} of {} placements are stable in all {} trials; judged in {elapsed:.1} s ({:.0} placements/s on one core)",
-        poses.len(),
-        args.trials,
-        poses.len() as f64 / elapsed.max(1e-9)
+        "  then take the {} with the target grasp (across the handle)",
+        found.target
     );
-    let scene_label = match scene_verdict.deciding() {
-        _ if scene_verdict.stable => "stable",
-        Some((_, v)) => reason_label(&v.reason),
-        None => "not judged",
-    };
-    println!("the scene's own placement (the spoon leaning in the mug): {scene_label}");
+    println!(
+        "  placements judged in {:.2} s, {} trial(s) each",
+        started.elapsed().as_secs_f64(),
+        args.trials
+    );
+    println!(
+        "\nnot yet done here: closing the gripper on the true mesh and lifting at each pick (the plan's --verify of issue 5)"
+    );
     println!("\nwrote, under {}:", args.out.display());
-    println!("  scene/*.obj               the mug and the spoon, world frame");
-    println!("  views/<camera>/depth.png  16-bit depth (1 mm per count); cloud.ply with labels");
-    println!("  mug_cloud.ply, spoon_cloud.ply  each object's partial cloud fused over the views");
-    println!("  stable_placements/*.obj   the spoon at every stable placement, settled, world frame");
-    println!("  placements.json           every sampled pose (object in the mug's frame) and its verdict");
+    println!("  scene/*.obj                    the spoon (in the hand) and the mug, world frame");
+    println!("  views/<camera>/depth.png       16-bit depth (1 mm per count); cloud.ply with labels");
+    println!("  <object>_cloud.ply             each object's partial cloud fused over the views");
+    println!("  plan.json                      the steps: grasps, poses, arm configurations, search statistics");
+    println!("  arrangements/step_<i>/         every object's mesh and cloud after step i, world frame");
     Ok(())
 }
 
