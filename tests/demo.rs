@@ -1,10 +1,11 @@
 //! The front door: `regrasp demo` runs the paper's Figure 1 on the embedded scene (the spoon held
-//! by its bowl, to be taken by the handle) and writes files a viewer can open.
+//! by its bowl, to be taken by the handle), verifies the plan in physics and writes files a
+//! viewer can open.
 
 use std::process::Command;
 
 #[test]
-fn demo_plans_the_regrasp_judges_its_placements_and_writes_the_files() {
+fn demo_plans_the_regrasp_verifies_it_in_physics_and_writes_the_files() {
     let dir = tempfile::tempdir().unwrap();
     let out = Command::new(env!("CARGO_BIN_EXE_regrasp"))
         .args(["demo", "--trials", "1", "--seed", "3", "--out"])
@@ -18,9 +19,11 @@ fn demo_plans_the_regrasp_judges_its_placements_and_writes_the_files() {
         String::from_utf8_lossy(&out.stderr)
     );
     // At least the one place the in-hand start forces, each placement judged in physics.
-    let steps = stdout.lines().filter(|l| l.contains("; in physics: ")).count();
+    let steps = stdout.lines().filter(|l| l.contains(" → on the ")).count();
     assert!(steps >= 1, "{stdout}");
     assert!(stdout.contains("1. place from the hand: the spoon"), "{stdout}");
+    // Executed in physics on the true meshes (seed 3 is deterministic): verified.
+    assert!(stdout.contains("verified: the spoon is held by the handle"), "{stdout}");
     for file in [
         "scene/mug.obj",
         "scene/spoon.obj",
@@ -29,6 +32,7 @@ fn demo_plans_the_regrasp_judges_its_placements_and_writes_the_files() {
         "views/front/depth.png",
         "arrangements/step_1/spoon.obj",
         "arrangements/step_1/mug_cloud.ply",
+        "verification.json",
     ] {
         let path = dir.path().join(file);
         assert!(

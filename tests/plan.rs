@@ -1,6 +1,7 @@
 //! `regrasp plan` end to end on the paper's Figure 1 scene: the spoon held by its bowl is put
 //! down once (a place with the start grasp) so that it can be taken by the handle; the learned
-//! placement and the robot checks run on the rendered clouds only. Bad tasks exit with code 2.
+//! placement and the robot checks run on the rendered clouds only, and `--verify` executes the
+//! plan in physics on the true meshes. Bad tasks exit with code 2.
 
 use std::path::Path;
 use std::process::Command;
@@ -23,7 +24,11 @@ fn plan(task: &Path, out: &Path, extra: &[&str]) -> std::process::Output {
 fn the_spoon_held_by_its_bowl_is_put_down_and_taken_by_the_handle() {
     let dir = std::env::temp_dir().join(format!("regrasp-plan-{}", std::process::id()));
     let out = dir.join("plan.json");
-    let run = plan(Path::new(TASK), &out, &["--target-only", "--max-steps", "2"]);
+    let run = plan(
+        Path::new(TASK),
+        &out,
+        &["--target-only", "--max-steps", "2", "--verify"],
+    );
     let stdout = String::from_utf8_lossy(&run.stdout);
     assert!(
         run.status.success(),
@@ -42,6 +47,11 @@ fn the_spoon_held_by_its_bowl_is_put_down_and_taken_by_the_handle() {
     let to = steps[0]["to"].as_array().unwrap();
     assert!(to[11].as_f64().unwrap().abs() < 0.03, "{to:?}");
     assert!(stdout.contains("pick-and-place steps"), "{stdout}");
+    // Executed in physics on the true meshes: the placement settles and the handle grasp holds.
+    let verification: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.with_extension("verify.json")).unwrap()).unwrap();
+    assert_eq!(verification["success"], true, "{verification:#}");
+    assert_eq!(verification["steps"][0]["placed_stable"], true);
     std::fs::remove_dir_all(&dir).ok();
 }
 
@@ -56,7 +66,8 @@ fn bad_tasks_exit_with_code_2_and_say_why() {
     assert_eq!(run.status.code(), Some(2));
     let stderr = String::from_utf8_lossy(&run.stderr);
     assert!(stderr.contains("`teapot`") && stderr.contains("spoon, mug"), "{stderr}");
-    std::fs::write(&task, good.replace("depth = 0.0075", "depth = 0.5")).unwrap();
+    // The first `depth` is the target grasp's.
+    std::fs::write(&task, good.replacen("depth = 0.0152", "depth = 0.5", 1)).unwrap();
     let run = plan(&task, &dir.join("plan.json"), &[]);
     assert_eq!(run.status.code(), Some(2));
     let stderr = String::from_utf8_lossy(&run.stderr);

@@ -1,8 +1,8 @@
 //! `regrasp demo`: the paper's Figure 1 on the embedded simulated cell. The robot holds a spoon by
 //! its bowl; the next task needs it by the handle. The demo renders the scene with the virtual
 //! D435, plans the regrasp from the rendered clouds with the learned placement and the UR5's
-//! checks, prints the steps, judges every planned placement in physics on the true meshes, and
-//! writes the scene, the clouds, the plan and every intermediate arrangement as files a viewer
+//! checks, prints the steps, executes the plan in physics on the true meshes
+//! (`eval::verify`), and writes the scene, the clouds, the plan and every intermediate arrangement as files a viewer
 //! can open.
 //!
 //! **Owns:** the demo's arguments, its output layout under `--out` and its printout. **Must not
@@ -11,6 +11,7 @@
 //! **Main types:** `DemoArgs`.
 
 use anyhow::{Context, bail};
+use regrasp::eval::verify::{VerifyOptions, verify_plan};
 use regrasp::geometry::ply::{CloudAttributes, write_cloud_ply};
 use regrasp::geometry::{Frame, PointCloud, Pose};
 use regrasp::grasp::GraspContext;
@@ -23,10 +24,8 @@ use regrasp::planner::{Observation, ObservedObject, Planner, PlannerSettings, Pr
 use regrasp::seed;
 use regrasp::shapes::{Shape, TriangleMesh, write_obj};
 use regrasp::sim::camera::{DepthCamera, RenderScene};
-use regrasp::sim::judge::{Reason, StabilityJudge};
 use regrasp::sim::observe::table_height;
 use regrasp::sim::scene::Scene;
-use regrasp::sim::settings::JudgeSettings;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -184,38 +183,18 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
     std::fs::write(&plan_path, serde_json::to_string_pretty(&found.to_json(&stats))? + "\n")
         .with_context(|| format!("cannot write {}", plan_path.display()))?;
 
-    // 4. The steps, each placement judged in physics on the true meshes, and the arrangements.
-    let judge = StabilityJudge::new(JudgeSettings::default());
+    // 4. The steps and the arrangements they lead to.
     let index = |id: &str| scene.objects.iter().position(|o| o.id == id);
     println!(
         "\nplan: {} pick-and-place step(s), arm motion {:.2} rad",
         found.steps.len(),
         found.motion_cost
     );
-    let started = Instant::now();
     for (i, step) in found.steps.iter().enumerate() {
-        let k = index(&step.object).context("a planned object is not in the scene")?;
-        let (support_shape, support_in_world) = match index(&step.support) {
-            Some(j) => (Some(&shapes[j]), step.arrangement[j]),
-            None => (None, Pose::identity()),
-        };
-        let verdict = judge
-            .judge_robust(
-                support_shape,
-                &shapes[k],
-                &(support_in_world.inverse() * step.to),
-                args.trials,
-                seed::derive(args.seed, "demo-trials", i as u64),
-            )
-            .with_context(|| format!("judging step {}'s placement", i + 1))?;
-        let outcome = match verdict.deciding() {
-            _ if verdict.stable => "stable",
-            Some((_, v)) => reason_label(&v.reason),
-            None => "not judged",
-        };
+        index(&step.object).context("a planned object is not in the scene")?;
         let t = step.to.translation.vector;
         println!(
-            "  {}. {} the {} → on the {} at ({:.3}, {:.3}, {:.3}) m, score {:.2}; in physics: {outcome}",
+            "  {}. {} the {} → on the {} at ({:.3}, {:.3}, {:.3}) m, score {:.2}",
             i + 1,
             if step.pick_joints.is_some() {
                 "pick"
@@ -256,35 +235,80 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
         "  then take the {} with the target grasp (across the handle)",
         found.target
     );
+
+    // 5. Executed in physics on the true meshes.
+    let started = Instant::now();
+    let ids: Vec<String> = scene.objects.iter().map(|o| o.id.clone()).collect();
+    let true_poses: Vec<Pose> = scene.objects.iter().map(|o| o.object_in_world).collect();
+    let options = VerifyOptions {
+        trials: args.trials,
+        seed: args.seed,
+        ..VerifyOptions::default()
+    };
+    let models: Vec<PointCloud> = planner
+        .problem
+        .objects
+        .iter()
+        .map(|o| o.cloud_in_object.clone())
+        .collect();
+    let observe = |poses: &[Pose], noise_seed: u64| {
+        super::observed::render_objects(&scene, &shapes, poses, noise_seed, "demo/reperceive")
+    };
+    let verification = verify_plan(
+        &found,
+        &ids,
+        &shapes,
+        &true_poses,
+        &models,
+        &observe,
+        &context,
+        &options,
+    )?;
     println!(
-        "  placements judged in {:.2} s, {} trial(s) each",
-        started.elapsed().as_secs_f64(),
-        args.trials
+        "\nexecuted in physics on the true meshes ({:.1} s):",
+        started.elapsed().as_secs_f64()
     );
-    println!(
-        "\nnot yet done here: closing the gripper on the true mesh and lifting at each pick (the plan's --verify of issue 5)"
-    );
+    for (i, o) in verification.steps.iter().enumerate() {
+        let pick = match o.pick_held {
+            Some(true) => "pick held, ",
+            Some(false) => "pick slipped, ",
+            None => "",
+        };
+        let placed = if o.placed_stable { "stable" } else { "NOT stable" };
+        println!(
+            "  {}. {pick}placement {placed}, settled {:.1} mm / {:.1}° from the prediction",
+            i + 1,
+            o.settle_offset_m * 1e3,
+            o.settle_angle_deg
+        );
+    }
+    if let (Some(held), Some(d), Some(a)) = (
+        verification.final_held,
+        verification.final_offset_m,
+        verification.final_angle_deg,
+    ) {
+        println!(
+            "  final grasp {}, {:.1} mm / {:.1}° from the target grasp",
+            if held { "held" } else { "slipped" },
+            d * 1e3,
+            a
+        );
+    }
+    match &verification.first_failure {
+        None => println!("  verified: the spoon is held by the handle"),
+        Some(why) => println!("  NOT verified: {why}"),
+    }
+    let verification_path = args.out.join("verification.json");
+    std::fs::write(&verification_path, serde_json::to_string_pretty(&verification)? + "\n")
+        .with_context(|| format!("cannot write {}", verification_path.display()))?;
     println!("\nwrote, under {}:", args.out.display());
     println!("  scene/*.obj                    the spoon (in the hand) and the mug, world frame");
     println!("  views/<camera>/depth.png       16-bit depth (1 mm per count); cloud.ply with labels");
     println!("  <object>_cloud.ply             each object's partial cloud fused over the views");
     println!("  plan.json                      the steps: grasps, poses, arm configurations, search statistics");
     println!("  arrangements/step_<i>/         every object's mesh and cloud after step i, world frame");
+    println!("  verification.json              the plan executed in physics: placements, picks, final grasp");
     Ok(())
-}
-
-/// A short name for why a judgement failed.
-fn reason_label(reason: &Reason) -> &'static str {
-    match reason {
-        Reason::Settled => "stable",
-        Reason::Penetration { .. } => "penetrates the mug",
-        Reason::ObjectMoved { .. } => "spoon slid or fell",
-        Reason::ObjectRotated { .. } => "spoon toppled",
-        Reason::SupportMoved { .. } => "mug pushed",
-        Reason::SupportRotated { .. } => "mug tipped",
-        Reason::NotSettled => "did not settle",
-        Reason::Rocking => "stable (rocking)",
-    }
 }
 
 /// `shape`'s surface moved into the world by `shape_in_world`.

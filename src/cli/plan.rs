@@ -55,6 +55,11 @@ pub struct PlanArgs {
     /// Inference back end: tract, or ort (a build with `--features ort`).
     #[arg(long, default_value = "tract")]
     backend: Backend,
+    /// Execute the plan in physics on the scene's true meshes (`eval::verify`, with
+    /// re-perception before every grasp) and report success or the first failing step; writes
+    /// `<out>.verify.json` beside the plan. Exit code 1 when it fails.
+    #[arg(long)]
+    verify: bool,
     /// The plan (JSON).
     #[arg(long)]
     out: PathBuf,
@@ -166,11 +171,58 @@ pub fn run(args: PlanArgs) -> anyhow::Result<()> {
                 p.target,
                 args.out.display()
             );
+            if args.verify {
+                verify(&scene, &planner, &p, &context, &args)?;
+            }
             Ok(())
         }
         Err(no) => {
             println!("no plan: {no}; wrote {}", args.out.display());
             Err(anyhow::anyhow!("no plan: {no}"))
+        }
+    }
+}
+
+/// `--verify`: the plan executed in physics on the scene's true shapes.
+fn verify(
+    scene: &Scene,
+    planner: &Planner<'_>,
+    plan: &regrasp::planner::Plan,
+    context: &GraspContext,
+    args: &PlanArgs,
+) -> anyhow::Result<()> {
+    use regrasp::eval::verify::{VerifyOptions, verify_plan};
+    let shapes = scene.build_shapes().map_err(bad_input)?;
+    let ids: Vec<String> = scene.objects.iter().map(|o| o.id.clone()).collect();
+    let poses: Vec<_> = scene.objects.iter().map(|o| o.object_in_world).collect();
+    let models: Vec<_> = planner
+        .problem
+        .objects
+        .iter()
+        .map(|o| o.cloud_in_object.clone())
+        .collect();
+    let observe = |poses: &[regrasp::geometry::Pose], noise_seed: u64| {
+        super::observed::render_objects(scene, &shapes, poses, noise_seed, "plan/reperceive")
+    };
+    let options = VerifyOptions {
+        seed: args.seed,
+        ..VerifyOptions::default()
+    };
+    let v = verify_plan(plan, &ids, &shapes, &poses, &models, &observe, context, &options)?;
+    let path = args.out.with_extension("verify.json");
+    std::fs::write(&path, serde_json::to_string_pretty(&v)? + "\n")
+        .with_context(|| format!("cannot write {}", path.display()))?;
+    match &v.first_failure {
+        None => {
+            println!(
+                "verified in physics: every placement stable, the final grasp held; wrote {}",
+                path.display()
+            );
+            Ok(())
+        }
+        Some(why) => {
+            println!("verification failed: {why}; wrote {}", path.display());
+            Err(anyhow::anyhow!("verification failed: {why}"))
         }
     }
 }

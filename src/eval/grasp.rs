@@ -13,7 +13,7 @@
 //! **Main types:** [`GraspEvalOptions`], [`GraspEvalReport`], [`ObjectOutcome`], [`GraspTrial`],
 //! [`GraspEvalError`]; entry points [`evaluate_grasps`], [`simulate_grasp`].
 
-mod sim;
+pub mod sim;
 
 pub use sim::{ObjectBody, simulate_grasp};
 

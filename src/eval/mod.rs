@@ -3,7 +3,8 @@
 //! rounds), judged by the physics judge. Protocol and choices: `docs/evaluation.md`.
 //!
 //! **Owns:** reading the dataset's items for evaluation ([`data`]), the metrics ([`metrics`]), the
-//! evaluation loop over rounds, pairs and methods ([`protocol`]) and the report ([`report`]).
+//! evaluation loop over rounds, pairs and methods ([`protocol`]) and the report ([`report`]); the
+//! grasp hold benchmark ([`grasp`]); and the physics verification of regrasp plans ([`verify`]).
 //! **Must not touch:** how a method places (it calls [`crate::placement::Placer`]), the judge's
 //! physics (it calls [`crate::sim::StabilityJudge::judge`] with the judge's settings), the
 //! dataset's byte format (it calls `dataset::npz`). The methods only ever see point clouds; the
@@ -16,6 +17,7 @@ pub mod grasp;
 pub mod metrics;
 pub mod protocol;
 pub mod report;
+pub mod verify;
 
 pub use protocol::{EntryResult, EvalOptions, EvalResults, MethodReport, RoundSummary, UnitDone, evaluate};
 

@@ -13,6 +13,7 @@
 mod cloud;
 mod distance;
 pub mod glam_adapter;
+pub mod icp;
 mod kdtree;
 mod normals;
 pub mod ply;

@@ -1,0 +1,345 @@
+//! Executing a regrasp plan in physics on the true meshes: each placement is released and
+//! settles, each pick and the final grasp are closed and lifted, and the grasp reached is
+//! compared with the target grasp. The planner saw rendered clouds only; this is where its
+//! predictions meet the objects as they are.
+//!
+//! **Owns:** [`VerifyOptions`], [`verify_plan`], the report types [`Verification`],
+//! [`StepOutcome`]. **Must not touch:** the planner (it reads a [`Plan`]), the judge's and the
+//! grasp simulation's internals.
+//!
+//! The robot executes the plan's joint configurations, so every TCP comes from forward
+//! kinematics of the planned joints, applied to the objects where physics left them:
+//! - a pick closes the hand at the pick TCP on the object at its true pose (the grasp
+//!   simulation of `regrasp eval grasps`: the table and that object); while held, the object
+//!   keeps the pose relative to the TCP the pick gave it;
+//! - a place lets the object go at the place TCP (`release_height` above the prediction) and the
+//!   stability judge drops and settles it on its true support; the settled pose is where it is
+//!   from then on;
+//! - the final grasp closes at the plan's final TCP. Success: every placement stable, every
+//!   pick and the final grasp held, and the final grasp within `grasp_tolerance` of the target
+//!   grasp (TCP in the object frame).
+//!
+//! Limits: the grasp simulation holds only the table and the grasped object, so a pick of an
+//! object resting on another object is not simulated (reported as such), and the judge settles
+//! a placement on its support alone (no third object).
+
+use crate::geometry::icp::{IcpSettings, register};
+use crate::geometry::{PointCloud, Pose, pose_delta};
+use crate::grasp::{Grasp, GraspContext, check_grasp};
+use crate::planner::Plan;
+use crate::seed;
+use crate::shapes::Shape;
+use crate::sim::{JudgeSettings, StabilityJudge};
+
+use super::grasp::GraspEvalOptions;
+use super::grasp::sim::{ObjectBody, simulate_grasp};
+
+/// How a plan is verified.
+#[derive(Clone, Debug)]
+pub struct VerifyOptions {
+    /// Robust trials of each placement (trial 0 unperturbed). Default 3.
+    pub trials: usize,
+    /// Base seed of the trials.
+    pub seed: u64,
+    /// The grasp simulation's settings (gripper, force, lift).
+    pub grasp: GraspEvalOptions,
+    /// The judge's settings for a release; default the judge's with `drop_height` 0: the hand
+    /// lets go at the planned release height, and physics drops the object from there.
+    pub judge: JudgeSettings,
+    /// Largest distance between the reached and the target TCP in the object frame, m. Default
+    /// 0.015.
+    pub grasp_tolerance_m: f64,
+    /// Largest angle between them, rad. Default 15°.
+    pub grasp_tolerance_rad: f64,
+    /// Re-perceive before every pick and the final grasp (the daemon's behaviour): render the
+    /// scene, register the object's new cloud to its first one by ICP from the planned pose, and
+    /// aim the grasp at the estimated pose. `false`: open loop, the plan's joints as they are.
+    /// Default true.
+    pub reperceive: bool,
+    /// The registration's settings.
+    pub icp: IcpSettings,
+    /// With re-perception, the target grasp may be executed with the TCP raised by up to this,
+    /// m (the planner's goal tolerance). Default 0.004.
+    pub goal_lift: f64,
+}
+
+impl Default for VerifyOptions {
+    fn default() -> Self {
+        VerifyOptions {
+            trials: 3,
+            seed: 0,
+            grasp: GraspEvalOptions::default(),
+            judge: release_settings(),
+            grasp_tolerance_m: 0.015,
+            grasp_tolerance_rad: 15f64.to_radians(),
+            reperceive: true,
+            icp: IcpSettings::default(),
+            goal_lift: 0.004,
+        }
+    }
+}
+
+/// The judge's default settings with no extra drop.
+fn release_settings() -> JudgeSettings {
+    let mut raw = JudgeSettings::default().raw().clone();
+    raw.drop_height = 0.0;
+    // Every other field keeps its validated default, and 0 is in drop_height's range.
+    raw.validate(None).unwrap_or_default()
+}
+
+/// What happened at one step.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct StepOutcome {
+    /// The moved object.
+    pub object: String,
+    /// What it was placed on.
+    pub support: String,
+    /// The pick: `Some(held)` when simulated, `None` for an in-hand start or an object resting on
+    /// another object (not simulated).
+    pub pick_held: Option<bool>,
+    /// Whether the placement settled stably.
+    pub placed_stable: bool,
+    /// The judge's reason when it did not.
+    pub placement_failure: Option<String>,
+    /// Distance between the predicted and the settled pose, m.
+    pub settle_offset_m: f64,
+    /// Angle between them, deg.
+    pub settle_angle_deg: f64,
+    /// With re-perception: distance between the estimated and the true pose at the pick, m.
+    pub pick_estimate_error_m: Option<f64>,
+}
+
+/// Renders the true objects at these world poses with the scene's cameras (noise seeded by the
+/// `u64`) and returns each object's partial cloud, world frame, in scene order: what the cell's
+/// cameras would see after a step.
+pub type Observe<'a> = &'a dyn Fn(&[Pose], u64) -> Vec<PointCloud>;
+
+/// The verification of a plan.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct Verification {
+    /// Whether the plan worked: see the module doc.
+    pub success: bool,
+    /// The first step that failed and why (`None` on success).
+    pub first_failure: Option<String>,
+    /// The steps executed (up to the first failure).
+    pub steps: Vec<StepOutcome>,
+    /// Whether the final grasp held (`None` when not reached).
+    pub final_held: Option<bool>,
+    /// Distance between the reached and the target TCP in the object frame, m.
+    pub final_offset_m: Option<f64>,
+    /// Angle between them, deg.
+    pub final_angle_deg: Option<f64>,
+    /// With re-perception: distance between the estimated and the true target pose, m.
+    pub final_estimate_error_m: Option<f64>,
+}
+
+/// Why verification could not run.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum VerifyError {
+    /// The plan names an object the scene does not have.
+    #[error("the plan moves `{0}`, which is not among the scene's objects")]
+    UnknownObject(String),
+    /// A shape cannot be simulated.
+    #[error(transparent)]
+    Grasp(#[from] super::grasp::GraspEvalError),
+    /// The judge refused a placement.
+    #[error("judging step {step}'s placement")]
+    Judge {
+        /// The step (from 1).
+        step: usize,
+        /// Why.
+        #[source]
+        source: crate::sim::judge::JudgeError,
+    },
+}
+
+/// Executes `plan` on the scene's true objects: `ids[i]` is the id of `shapes[i]`, resting (or
+/// held, for the target of an in-hand start) at `poses[i]`; `models[i]` is the cloud the
+/// planner knew it by (its frame), and `observe` renders the scene for re-perception.
+#[allow(clippy::too_many_arguments)]
+pub fn verify_plan(
+    plan: &Plan,
+    ids: &[String],
+    shapes: &[Shape],
+    poses: &[Pose],
+    models: &[PointCloud],
+    observe: Observe<'_>,
+    context: &GraspContext,
+    options: &VerifyOptions,
+) -> Result<Verification, VerifyError> {
+    let index = |id: &str| ids.iter().position(|i| i == id);
+    let mut poses = poses.to_vec();
+    let judge = StabilityJudge::new(options.judge.clone());
+    let model = &context.collision;
+    let mut out = Verification {
+        success: false,
+        first_failure: None,
+        steps: Vec::new(),
+        final_held: None,
+        final_offset_m: None,
+        final_angle_deg: None,
+        final_estimate_error_m: None,
+    };
+    // Where the executor believes object `k` is before grasping it, planned at `planned`.
+    let estimate = |k: usize, planned: &Pose, poses: &[Pose], tag: u64| -> (Pose, Option<f64>) {
+        if !options.reperceive {
+            return (*planned, None);
+        }
+        let clouds = observe(poses, seed::derive(options.seed, "verify/observe", tag));
+        let found = clouds
+            .get(k)
+            .and_then(|c| register(&models[k].points, &c.points, planned, &options.icp));
+        let estimated = found.map_or(*planned, |r| r.model_in_scene);
+        (estimated, Some(pose_delta(&estimated, &poses[k]).translation))
+    };
+    // What each object rests on: `None` the table, `Some(j)` object j.
+    let mut resting_on: Vec<Option<usize>> = vec![None; ids.len()];
+    for (i, step) in plan.steps.iter().enumerate() {
+        let k = index(&step.object).ok_or_else(|| VerifyError::UnknownObject(step.object.clone()))?;
+        // The pick: where the hand takes the object fixes the object's pose in the hand.
+        let mut pick_error = None;
+        let (tcp_pick, pick_held) = match step.pick_joints {
+            Some(q) => {
+                // Aim at the estimated pose (open loop: the planned joints' TCP).
+                let (aim, error) = estimate(k, &step.from, &poses, i as u64);
+                pick_error = error;
+                let tcp = if options.reperceive {
+                    aim * step.grasp.tcp_in_object().unwrap_or_else(Pose::identity)
+                } else {
+                    model.tcp_in_world(&q)
+                };
+                let held = if resting_on[k].is_none() {
+                    let executed = executed_grasp(&step.grasp, &aim, &poses[k]);
+                    let body = ObjectBody::new(&shapes[k])?;
+                    Some(simulate_grasp(&body, &poses[k], &executed, &options.grasp).held)
+                } else {
+                    None
+                };
+                (tcp, held)
+            }
+            // In the hand from the start: held as the start grasp says.
+            None => (
+                step.from * step.grasp.tcp_in_object().unwrap_or_else(Pose::identity),
+                None,
+            ),
+        };
+        let object_in_tcp = tcp_pick.inverse() * poses[k];
+        let mut outcome = StepOutcome {
+            object: step.object.clone(),
+            support: step.support.clone(),
+            pick_held,
+            placed_stable: false,
+            placement_failure: None,
+            settle_offset_m: 0.0,
+            settle_angle_deg: 0.0,
+            pick_estimate_error_m: pick_error,
+        };
+        if pick_held == Some(false) {
+            out.first_failure = Some(format!("step {}: the pick of the {} did not hold", i + 1, step.object));
+            out.steps.push(outcome);
+            return Ok(out);
+        }
+        // The place: released at the place TCP, settled on the true support.
+        let released = model.tcp_in_world(&step.place_joints) * object_in_tcp;
+        let (support_shape, support_in_world) = match index(&step.support) {
+            Some(j) => (Some(&shapes[j]), poses[j]),
+            None => (None, Pose::identity()),
+        };
+        let verdict = judge
+            .judge_robust(
+                support_shape,
+                &shapes[k],
+                &(support_in_world.inverse() * released),
+                options.trials,
+                seed::derive(options.seed, "verify/place", i as u64),
+            )
+            .map_err(|source| VerifyError::Judge { step: i + 1, source })?;
+        let settled = verdict
+            .nominal()
+            .map_or(released, |v| support_in_world * v.settled_object_in_support);
+        let delta = pose_delta(&settled, &step.to);
+        outcome.placed_stable = verdict.stable;
+        outcome.settle_offset_m = delta.translation;
+        outcome.settle_angle_deg = delta.rotation.to_degrees();
+        if !verdict.stable {
+            let reason = verdict
+                .deciding()
+                .map_or_else(|| "not judged".to_string(), |(_, v)| format!("{:?}", v.reason));
+            outcome.placement_failure = Some(reason.clone());
+            out.first_failure = Some(format!(
+                "step {}: the {} on the {} is not stable in physics ({reason})",
+                i + 1,
+                step.object,
+                step.support
+            ));
+            out.steps.push(outcome);
+            return Ok(out);
+        }
+        poses[k] = settled;
+        resting_on[k] = index(&step.support);
+        out.steps.push(outcome);
+    }
+    // The final grasp, at the plan's final configuration, on the target where it settled.
+    let t = index(&plan.target).ok_or_else(|| VerifyError::UnknownObject(plan.target.clone()))?;
+    let tcp = model.tcp_in_world(&plan.final_joints);
+    let Some(target_tcp_in_object) = plan.target_grasp.tcp_in_object() else {
+        out.first_failure = Some("the target grasp is degenerate".into());
+        return Ok(out);
+    };
+    let planned_object = tcp * target_tcp_in_object.inverse();
+    // With re-perception the hand aims at the estimated pose, keeping the plan's lift of the TCP
+    // above the target grasp (the goal tolerance).
+    let (estimated, error) = estimate(t, &planned_object, &poses, plan.steps.len() as u64);
+    out.final_estimate_error_m = error;
+    let mut aim = estimated;
+    if options.reperceive {
+        // The executor re-checks the target grasp where it now sees the target (the table only:
+        // the other objects have not moved since the plan), within the planner's tolerance.
+        let table = crate::robot::obstacles::CollisionScene::default();
+        let lifts = (0..=(options.goal_lift / 0.001).round() as usize).map(|i| i as f64 * 0.001);
+        let valid = lifts
+            .map(|d| Pose::translation(0.0, 0.0, d) * estimated)
+            .find(|p| check_grasp(&plan.target_grasp, p, &table, context, None).is_ok());
+        match valid {
+            Some(p) => aim = p,
+            None => {
+                out.first_failure = Some(format!(
+                    "the {} settled where the target grasp is not executable (it settled {:.1} mm / {:.1}° from the prediction): a re-plan is needed",
+                    plan.target,
+                    out.steps.last().map_or(0.0, |s| s.settle_offset_m * 1e3),
+                    out.steps.last().map_or(0.0, |s| s.settle_angle_deg)
+                ));
+                return Ok(out);
+            }
+        }
+    }
+    let executed = executed_grasp(&plan.target_grasp, &aim, &poses[t]);
+    let body = ObjectBody::new(&shapes[t])?;
+    let held = simulate_grasp(&body, &poses[t], &executed, &options.grasp).held;
+    let reached = poses[t].inverse() * aim * target_tcp_in_object;
+    let delta = pose_delta(&reached, &target_tcp_in_object);
+    out.final_held = Some(held);
+    out.final_offset_m = Some(delta.translation);
+    out.final_angle_deg = Some(delta.rotation.to_degrees());
+    let close = delta.translation <= options.grasp_tolerance_m && delta.rotation <= options.grasp_tolerance_rad;
+    out.success = held && close;
+    if !held {
+        out.first_failure = Some(format!("the final grasp of the {} did not hold", plan.target));
+    } else if !close {
+        out.first_failure = Some(format!(
+            "the final grasp is {:.1} mm / {:.1}° from the target grasp (tolerance {:.0} mm / {:.0}°)",
+            delta.translation * 1e3,
+            delta.rotation.to_degrees(),
+            options.grasp_tolerance_m * 1e3,
+            options.grasp_tolerance_rad.to_degrees()
+        ));
+    }
+    Ok(out)
+}
+
+/// The grasp the hand executes on the object at `actual` when it was planned (object frame) for
+/// the object at `planned`: the same world contacts, in the actual object's frame.
+fn executed_grasp(grasp: &Grasp, planned: &Pose, actual: &Pose) -> Grasp {
+    grasp.transformed(&(actual.inverse() * planned))
+}
