@@ -221,6 +221,7 @@ pub struct Planner<'a> {
     poses: RefCell<Vec<Vec<Pose>>>,
     obstacles: RefCell<HashMap<(usize, PoseId), Obstacle>>,
     grasps: RefCell<HashMap<usize, Vec<Grasp>>>,
+    held: RefCell<HashMap<usize, HeldObject>>,
     placements: RefCell<HashMap<PlacementKey, Vec<(PoseId, f64)>>>,
     /// The search's counters.
     pub counters: RefCell<Counters>,
@@ -244,6 +245,7 @@ impl<'a> Planner<'a> {
             poses: RefCell::new(poses),
             obstacles: RefCell::new(HashMap::new()),
             grasps: RefCell::new(HashMap::new()),
+            held: RefCell::new(HashMap::new()),
             placements: RefCell::new(HashMap::new()),
             counters: RefCell::new(Counters::default()),
         })
@@ -459,6 +461,8 @@ impl<'a> Planner<'a> {
                 }
             })
             .collect();
+        // The held volume is built once per object; each grasp only changes its pose in the hand.
+        let held = self.held(k)?;
         let mut out = Vec::new();
         for (to, score) in self.placements(node, k, support)? {
             // The hand lets go a little above the predicted pose; the object drops onto it.
@@ -468,7 +472,7 @@ impl<'a> Planner<'a> {
                     continue;
                 }
                 self.counters.borrow_mut().edges_checked += 1;
-                let place = match self.check_place(g, k, &pose, &scene, support) {
+                let place = match self.check_place(g, &held, &pose, &scene, support) {
                     Ok(place) => place,
                     Err(r) => {
                         let mut counters = self.counters.borrow_mut();
@@ -502,27 +506,40 @@ impl<'a> Planner<'a> {
         Ok(out)
     }
 
-    /// The place of object `k` with `grasp` at `pose`: the hand and arm at the grasp and the
+    /// Object `k`'s volume as held (object frame), built from its cloud once.
+    fn held(&self, k: usize) -> Result<HeldObject, PlanError> {
+        if let Some(h) = self.held.borrow().get(&k) {
+            return Ok(h.clone());
+        }
+        let object = &self.problem.objects[k];
+        let h = HeldObject::from_cloud(
+            object.id.clone(),
+            &object.cloud_in_object,
+            Pose::identity(),
+            &self.settings.obstacles,
+        )
+        .map_err(|source| PlanError::Obstacle {
+            object: object.id.clone(),
+            source: Box::new(source),
+        })?;
+        self.held.borrow_mut().insert(k, h.clone());
+        Ok(h)
+    }
+
+    /// The place of the object `held` (its volume) with `grasp` at `pose`: the hand and arm at the grasp and the
     /// pre-grasp ([`check_grasp`]), and the arm holding the object there, its contact with
     /// `support` allowed.
     fn check_place(
         &self,
         grasp: &Grasp,
-        k: usize,
+        held: &HeldObject,
         pose: &Pose,
         scene: &CollisionScene,
         support: Support,
     ) -> Result<ReachedGrasp, GraspRejection> {
         let reached = check_grasp(grasp, pose, scene, self.context, None)?;
         let object_in_tcp = grasp.tcp_in_object().ok_or(GraspRejection::Degenerate)?.inverse();
-        let object = &self.problem.objects[k];
-        let held = HeldObject::from_cloud(
-            object.id.clone(),
-            &object.cloud_in_object,
-            object_in_tcp,
-            &self.settings.obstacles,
-        )
-        .map_err(|_| GraspRejection::Degenerate)?;
+        let held = held.regrasped(object_in_tcp);
         let support_id;
         let held_support = match support {
             Support::Object(j) => {

@@ -396,6 +396,14 @@ impl HeldObject {
         Ok(HeldObject { volume, object_in_tcp })
     }
 
+    /// The same object held another way: its volume (built once) with a new `object_in_tcp`.
+    pub fn regrasped(&self, object_in_tcp: Pose) -> HeldObject {
+        HeldObject {
+            volume: self.volume.clone(),
+            object_in_tcp,
+        }
+    }
+
     /// Its id.
     pub fn id(&self) -> &str {
         self.volume.id()
