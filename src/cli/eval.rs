@@ -33,6 +33,8 @@ enum EvalCommand {
     Placement(PlacementArgs),
     /// Synthesised grasps on rendered partial clouds, executed and lifted in physics.
     Grasps(super::grasps::EvalGraspsArgs),
+    /// The regrasp benchmark: a seeded suite of problems planned and verified in physics.
+    Plan(super::eval_plan::EvalPlanArgs),
 }
 
 /// The method names `--methods` accepts (`jiang+heuristic` is another name of `heuristic`).
@@ -91,6 +93,7 @@ pub fn run(args: EvalArgs) -> anyhow::Result<()> {
     match args.what {
         EvalCommand::Placement(a) => run_placement(a),
         EvalCommand::Grasps(a) => super::grasps::run_eval(a),
+        EvalCommand::Plan(a) => super::eval_plan::run(a),
     }
 }
 

@@ -7,6 +7,7 @@
 mod dataset;
 mod demo;
 mod eval;
+mod eval_plan;
 mod grasps;
 mod judge;
 mod motion;

@@ -7,6 +7,7 @@
 
 use super::bad_input;
 use anyhow::Context as _;
+use regrasp::eval::verify::{Verification, VerifyOptions, verify_plan};
 use regrasp::grasp::GraspContext;
 use regrasp::placement::cem::CemSettings;
 use regrasp::placement::learned::LearnedPlacer;
@@ -46,6 +47,9 @@ pub struct PlanArgs {
     /// Placements proposed per query (the paper: 128).
     #[arg(long, default_value_t = PlannerSettings::default().proposals)]
     proposals: usize,
+    /// CEM generations refining each query's proposals (0: the proposals as scored).
+    #[arg(long, default_value_t = regrasp::planner::PLANNING_CEM_ITERATIONS)]
+    cem_iterations: usize,
     /// Only the target may be moved (no support moves).
     #[arg(long)]
     target_only: bool,
@@ -108,7 +112,10 @@ pub fn run(args: PlanArgs) -> anyhow::Result<()> {
     let placer = LearnedPlacer::load(
         &model_dir(args.models.as_deref()),
         &model_settings,
-        CemSettings::default(),
+        CemSettings {
+            iterations: args.cem_iterations,
+            ..CemSettings::default()
+        },
     )
     .map_err(bad_input)?;
     let planner = Planner::new(problem, settings, &placer, &context).map_err(bad_input)?;
@@ -140,6 +147,10 @@ pub fn run(args: PlanArgs) -> anyhow::Result<()> {
     eprintln!(
         "searched {:.2} s: {} nodes expanded, {} placement queries ({} placements accepted), {} of {} edges valid",
         stats.seconds, stats.nodes_expanded, c.placement_queries, c.placements_accepted, c.edges_valid, c.edges_checked
+    );
+    eprintln!(
+        "  time: placement {:.2} s, grasp synthesis {:.2} s, edge checks {:.2} s, goal tests {:.2} s",
+        c.placement_s, c.grasp_synthesis_s, c.edge_check_s, c.goal_test_s
     );
     match found {
         Ok(p) => {
@@ -183,7 +194,7 @@ pub fn run(args: PlanArgs) -> anyhow::Result<()> {
     }
 }
 
-/// `--verify`: the plan executed in physics on the scene's true shapes.
+/// `--verify`: the plan executed in physics, written beside the plan and reported.
 fn verify(
     scene: &Scene,
     planner: &Planner<'_>,
@@ -191,24 +202,14 @@ fn verify(
     context: &GraspContext,
     args: &PlanArgs,
 ) -> anyhow::Result<()> {
-    use regrasp::eval::verify::{VerifyOptions, verify_plan};
-    let shapes = scene.build_shapes().map_err(bad_input)?;
-    let ids: Vec<String> = scene.objects.iter().map(|o| o.id.clone()).collect();
-    let poses: Vec<_> = scene.objects.iter().map(|o| o.object_in_world).collect();
-    let models: Vec<_> = planner
-        .problem
-        .objects
-        .iter()
-        .map(|o| o.cloud_in_object.clone())
-        .collect();
-    let observe = |poses: &[regrasp::geometry::Pose], noise_seed: u64| {
-        super::observed::render_objects(scene, &shapes, poses, noise_seed, "plan/reperceive")
-    };
-    let options = VerifyOptions {
-        seed: args.seed,
-        ..VerifyOptions::default()
-    };
-    let v = verify_plan(plan, &ids, &shapes, &poses, &models, &observe, context, &options)?;
+    let v = verify_in_physics(
+        scene,
+        planner,
+        plan,
+        context,
+        args.seed,
+        VerifyOptions::default().trials,
+    )?;
     let path = args.out.with_extension("verify.json");
     std::fs::write(&path, serde_json::to_string_pretty(&v)? + "\n")
         .with_context(|| format!("cannot write {}", path.display()))?;
@@ -225,4 +226,37 @@ fn verify(
             Err(anyhow::anyhow!("verification failed: {why}"))
         }
     }
+}
+
+/// `plan` executed in physics on the true shapes of `scene` (`eval::verify`, re-perceiving with
+/// the scene's cameras before every grasp), placements judged in `trials` trials, seeded by
+/// `seed`.
+pub fn verify_in_physics(
+    scene: &Scene,
+    planner: &Planner<'_>,
+    plan: &regrasp::planner::Plan,
+    context: &GraspContext,
+    seed: u64,
+    trials: usize,
+) -> anyhow::Result<Verification> {
+    let shapes = scene.build_shapes().map_err(bad_input)?;
+    let ids: Vec<String> = scene.objects.iter().map(|o| o.id.clone()).collect();
+    let poses: Vec<_> = scene.objects.iter().map(|o| o.object_in_world).collect();
+    let models: Vec<_> = planner
+        .problem
+        .objects
+        .iter()
+        .map(|o| o.cloud_in_object.clone())
+        .collect();
+    let observe = |poses: &[regrasp::geometry::Pose], noise_seed: u64| {
+        super::observed::render_objects(scene, &shapes, poses, noise_seed, "plan/reperceive")
+    };
+    let options = VerifyOptions {
+        seed,
+        trials,
+        ..VerifyOptions::default()
+    };
+    Ok(verify_plan(
+        plan, &ids, &shapes, &poses, &models, &observe, context, &options,
+    )?)
 }

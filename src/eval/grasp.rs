@@ -313,21 +313,43 @@ pub struct GraspEvalReport {
 /// point at z = 0) with a seeded yaw and a seeded offset of at most 5 cm from the world origin,
 /// then left to settle for 1 s in the judge's physics.
 pub fn resting_pose(shape: &Shape, judge: &JudgeSettings, seed: u64) -> Result<Pose, GraspEvalError> {
+    let mut rng = seed::rng(seed, "grasp-eval/place", 0);
+    let yaw = rng.random_range(-std::f64::consts::PI..std::f64::consts::PI);
+    let (x, y) = (rng.random_range(-0.05..0.05), rng.random_range(-0.05..0.05));
+    settle_on_table(
+        shape,
+        judge,
+        &UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw),
+        x,
+        y,
+        1.0,
+    )
+}
+
+/// Where `shape` comes to rest on the table (plane z = 0) when let go 1 mm above it in
+/// `rotation` with its lowest point over (x, y), world frame, after `seconds` in the judge's
+/// physics.
+pub fn settle_on_table(
+    shape: &Shape,
+    judge: &JudgeSettings,
+    rotation: &UnitQuaternion<f64>,
+    x: f64,
+    y: f64,
+    seconds: f64,
+) -> Result<Pose, GraspEvalError> {
     let model = BodyModel::new(shape).map_err(|source| GraspEvalError::Physics {
         name: shape.name.clone(),
         source,
     })?;
-    let mut rng = seed::rng(seed, "grasp-eval/place", 0);
-    let yaw = rng.random_range(-std::f64::consts::PI..std::f64::consts::PI);
-    let (x, y) = (rng.random_range(-0.05..0.05), rng.random_range(-0.05..0.05));
-    let start = shape.pose_with_lowest_point_at(&UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw), x, y, 0.001);
+    let start = shape.pose_with_lowest_point_at(rotation, x, y, 0.001);
     let mut world = TableWorld::new(judge, 1.0);
     let material = Material {
         friction: judge.raw().friction_object,
         mass_scale: 1.0,
     };
     let h = world.add_dynamic(&model, &start, material);
-    for _ in 0..judge.steps_per_second() {
+    let steps = (judge.steps_per_second() as f64 * seconds).round() as usize;
+    for _ in 0..steps {
         world.step();
     }
     Ok(world.pose(h))
@@ -335,7 +357,7 @@ pub fn resting_pose(shape: &Shape, judge: &JudgeSettings, seed: u64) -> Result<P
 
 /// The camera poses around a point: three views `distance` from it, 45° above the table, 120°
 /// apart in azimuth, starting at a seeded azimuth.
-fn cameras_around(center: &Point3<f64>, distance: f64, seed: u64) -> Vec<Pose> {
+pub(crate) fn cameras_around(center: &Point3<f64>, distance: f64, seed: u64) -> Vec<Pose> {
     let mut rng = seed::rng(seed, "grasp-eval/cameras", 0);
     let start = rng.random_range(0.0..std::f64::consts::TAU);
     let elevation = std::f64::consts::FRAC_PI_4;

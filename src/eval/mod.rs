@@ -15,6 +15,8 @@
 pub mod data;
 pub mod grasp;
 pub mod metrics;
+pub mod plan_report;
+pub mod plan_suite;
 pub mod protocol;
 pub mod report;
 pub mod verify;

@@ -22,6 +22,7 @@ use crate::seed;
 use nalgebra::Point3;
 use std::cell::RefCell;
 use std::collections::HashMap;
+use std::time::Instant;
 
 /// Parameters of the planner. Lengths in metres.
 #[derive(Clone, Debug, PartialEq)]
@@ -198,6 +199,8 @@ pub struct Counters {
     pub placement_queries: usize,
     /// Placements accepted (score above threshold) over all queries.
     pub placements_accepted: usize,
+    /// Placements kept as nodes (at most `placements_per_support` per query).
+    pub placements_kept: usize,
     /// Candidate edges (placement × grasp) checked.
     pub edges_checked: usize,
     /// Edges found valid.
@@ -208,6 +211,14 @@ pub struct Counters {
     pub goal_tests: usize,
     /// Goal tests failed, by the target grasp's first rejection (`unreachable`, `gripper`, ...).
     pub goal_rejections: std::collections::BTreeMap<String, usize>,
+    /// Time in placement queries, s.
+    pub placement_s: f64,
+    /// Time synthesising the objects' grasps, s.
+    pub grasp_synthesis_s: f64,
+    /// Time checking edges (picks, places, collision volumes), s; placement queries excluded.
+    pub edge_check_s: f64,
+    /// Time in goal tests, s.
+    pub goal_test_s: f64,
 }
 
 /// The planner for one problem: settings, the placer, the robot and every cache.
@@ -326,6 +337,7 @@ impl<'a> Planner<'a> {
         if let Some(g) = self.grasps.borrow().get(&k) {
             return Ok(g.clone());
         }
+        let started = Instant::now();
         let object = &self.problem.objects[k];
         let pose = self.problem.initial.poses[k];
         let table = CollisionScene {
@@ -351,6 +363,7 @@ impl<'a> Planner<'a> {
             }
         }
         self.grasps.borrow_mut().insert(k, grasps.clone());
+        self.counters.borrow_mut().grasp_synthesis_s += started.elapsed().as_secs_f64();
         Ok(grasps)
     }
 
@@ -393,12 +406,20 @@ impl<'a> Planner<'a> {
             ),
             Support::Hand => return Ok(Vec::new()),
         };
+        let started = Instant::now();
+        let cloud = object.cloud_at(&observed);
+        // Each table patch draws its own proposals: the network centres both clouds, so one
+        // seed for all patches would repeat the same placements relative to each patch.
+        let seed_tag = match support {
+            Support::Table(i) => format!("table/{i}"),
+            _ => support_name.clone(),
+        };
+        let index = seed::derive(k as u64, &seed_tag, support_pose.unwrap_or(0) as u64);
+        let mut rng = seed::rng(self.settings.seed, "planner/place", index);
         let query = PlacementQuery {
-            object: object.cloud_at(&observed),
+            object: cloud,
             support: support_cloud,
         };
-        let index = seed::derive(k as u64, &support_name, support_pose.unwrap_or(0) as u64);
-        let mut rng = seed::rng(self.settings.seed, "planner/place", index);
         let mut scored = self
             .placer
             .place(&query, self.settings.proposals, &mut rng)
@@ -408,18 +429,65 @@ impl<'a> Planner<'a> {
                 source: Box::new(source),
             })?;
         scored.retain(|s| s.score > self.settings.threshold);
+        let accepted = scored.len();
         scored.sort_by(|a, b| b.score.total_cmp(&a.score));
         scored.truncate(self.settings.placements_per_support);
+        // How far each kept placement turns the object's up direction (diagnostics).
+        let up = observed.rotation.inverse() * nalgebra::Vector3::z();
+        let turned_deg: Vec<f64> = scored
+            .iter()
+            .map(|s| {
+                let r = (s.placement * observed).rotation;
+                (r.inverse() * nalgebra::Vector3::z()).angle(&up).to_degrees().round()
+            })
+            .collect();
         let out: Vec<(PoseId, f64)> = scored
             .into_iter()
-            .map(|s| (self.intern(k, s.placement * observed), s.score))
+            .map(|s| {
+                let pose = s.placement * observed;
+                let pose = match support {
+                    Support::Table(_) => self.above_table(k, pose),
+                    _ => pose,
+                };
+                (self.intern(k, pose), s.score)
+            })
             .collect();
         let mut counters = self.counters.borrow_mut();
         counters.placement_queries += 1;
-        counters.placements_accepted += out.len();
+        counters.placements_accepted += accepted;
+        counters.placements_kept += out.len();
+        counters.placement_s += started.elapsed().as_secs_f64();
+        tracing::debug!(
+            object = %object.id,
+            support = ?support,
+            accepted,
+            kept = out.len(),
+            ?turned_deg,
+            seconds = started.elapsed().as_secs_f64(),
+            "placement query"
+        );
         drop(counters);
         self.placements.borrow_mut().insert(key, out.clone());
         Ok(out)
+    }
+
+    /// `pose` of object `k`, raised so that no point of its cloud lies below the table. The
+    /// table is a plane the planner knows exactly; the network's height is millimetres off
+    /// either way, and a support object (mug, bowl, box) predicted 5–10 mm deep would be
+    /// released stuck in it.
+    fn above_table(&self, k: usize, pose: Pose) -> Pose {
+        let cloud = &self.problem.objects[k].cloud_in_object;
+        let lowest = cloud
+            .points
+            .iter()
+            .map(|p| (pose * p.cast::<f64>()).z)
+            .fold(f64::INFINITY, f64::min);
+        let below = self.problem.table_height - lowest;
+        if below.is_finite() && below > 0.0 {
+            Pose::translation(0.0, 0.0, below) * pose
+        } else {
+            pose
+        }
     }
 
     /// The table patch of region `i`: a square grid at the table height.
@@ -443,12 +511,28 @@ impl<'a> Planner<'a> {
     /// The valid edges moving object `k` from `node` onto `support`, best placement first; for
     /// each placement the first grasp (in quality order) valid at both ends.
     pub fn edges(&self, node: &Node, k: usize, support: Support) -> Result<Vec<(Edge, Node)>, PlanError> {
-        let target = self.problem.target;
-        let in_hand = node.in_hand && k == target;
+        let placements = self.placements(node, k, support)?;
+        let in_hand = node.in_hand && k == self.problem.target;
         let grasps = match (in_hand, self.problem.start) {
             (true, Start::InHand { grasp }) => vec![grasp],
             _ => self.grasps(k)?,
         };
+        let started = Instant::now();
+        let out = self.check_edges(node, k, support, &grasps, &placements, in_hand);
+        self.counters.borrow_mut().edge_check_s += started.elapsed().as_secs_f64();
+        out
+    }
+
+    /// The edges of [`Planner::edges`] once its grasps and placements are known.
+    fn check_edges(
+        &self,
+        node: &Node,
+        k: usize,
+        support: Support,
+        grasps: &[Grasp],
+        placements: &[(PoseId, f64)],
+        in_hand: bool,
+    ) -> Result<Vec<(Edge, Node)>, PlanError> {
         let scene = self.scene_without(node, k)?;
         let from = self.pose(k, node.poses[k]);
         let picks: Vec<Option<ReachedGrasp>> = grasps
@@ -464,7 +548,7 @@ impl<'a> Planner<'a> {
         // The held volume is built once per object; each grasp only changes its pose in the hand.
         let held = self.held(k)?;
         let mut out = Vec::new();
-        for (to, score) in self.placements(node, k, support)? {
+        for &(to, score) in placements {
             // The hand lets go a little above the predicted pose; the object drops onto it.
             let pose = Pose::translation(0.0, 0.0, self.settings.release_height) * self.pose(k, to);
             for (g, pick) in grasps.iter().zip(&picks) {
@@ -583,6 +667,7 @@ impl<'a> Planner<'a> {
         if node.in_hand {
             return Ok(Err(GraspRejection::Degenerate));
         }
+        let started = Instant::now();
         let t = self.problem.target;
         let scene = self.scene_without(node, t)?;
         let pose = self.pose(t, node.poses[t]);
@@ -600,8 +685,16 @@ impl<'a> Planner<'a> {
                 break;
             }
         }
+        tracing::debug!(
+            turn_deg = (pose.rotation.inverse() * nalgebra::Vector3::z())
+                .angle(&(self.problem.initial.poses[t].rotation.inverse() * nalgebra::Vector3::z()))
+                .to_degrees(),
+            reached = result.is_ok(),
+            "goal test"
+        );
         let mut counters = self.counters.borrow_mut();
         counters.goal_tests += 1;
+        counters.goal_test_s += started.elapsed().as_secs_f64();
         if let Err(r) = &result {
             *counters
                 .goal_rejections

@@ -26,6 +26,12 @@ pub mod problem;
 pub mod search;
 pub mod task_file;
 
+/// CEM generations of the planner's placement queries: none. On the train split's suite
+/// (`regrasp eval plan --split train --problems 12`) one generation verified the same problems
+/// as none (6 / 12) at five times the query time, so the planner takes the classifier's scores of
+/// the proposals as they are. `regrasp place` and the placement benchmark keep the paper's one.
+pub const PLANNING_CEM_ITERATIONS: usize = 0;
+
 pub use graph::{Planner, PlannerSettings};
 pub use plan::{PickPlace, Plan};
 pub use problem::{Arrangement, Observation, ObservedObject, Problem, Start, Task};

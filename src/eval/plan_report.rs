@@ -1,0 +1,338 @@
+//! The regrasp benchmark's outcomes and report (`regrasp eval plan`): per problem and search,
+//! whether a plan was found, how long the search took, its steps, and whether it worked in
+//! physics; aggregated per search, per category and per kind.
+//!
+//! **Owns:** [`SearchOutcome`], [`ProblemOutcome`], [`SearchSummary`], [`PlanSuiteReport`] and
+//! its Markdown. **Must not touch:** planning, verification, problem generation (it reads their
+//! results).
+//!
+//! Every problem counts in every rate: a problem without a plan is a verification failure, and
+//! its search time (up to its budget) is in the planning-time percentiles, so a planner cannot
+//! look fast or reliable by giving up.
+
+use super::plan_suite::{ProblemKind, SuiteProblem};
+use crate::planner::SearchKind;
+use crate::shapes::Category;
+use std::fmt::Write as _;
+
+/// One search on one problem.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct SearchOutcome {
+    /// The search.
+    pub search: SearchKind,
+    /// Whether it returned a plan.
+    pub found: bool,
+    /// Why not, when it did not.
+    pub no_plan: Option<String>,
+    /// Wall-clock search time, s.
+    pub planning_s: f64,
+    /// Placement queries run.
+    pub placement_queries: usize,
+    /// Time in placement queries, s.
+    pub placement_s: f64,
+    /// Pick-and-place steps of the plan.
+    pub steps: Option<usize>,
+    /// Steps that move an object other than the target.
+    pub other_moves: Option<usize>,
+    /// The plan's motion cost, rad.
+    pub motion_rad: Option<f64>,
+    /// Whether the plan worked in physics (`None`: no plan, or not verified).
+    pub verified: Option<bool>,
+    /// The first failing step and why.
+    pub failure: Option<String>,
+}
+
+impl SearchOutcome {
+    /// Whether the problem counts as solved: a plan found and verified in physics.
+    pub fn success(&self) -> bool {
+        self.verified == Some(true)
+    }
+}
+
+/// A problem and its searches.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct ProblemOutcome {
+    /// The problem.
+    pub problem: SuiteProblem,
+    /// One outcome per search, in the report's search order.
+    pub searches: Vec<SearchOutcome>,
+}
+
+/// The figures of one search over a set of problems.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct SearchSummary {
+    /// The search.
+    pub search: SearchKind,
+    /// Problems.
+    pub problems: usize,
+    /// Problems with a plan.
+    pub plans_found: usize,
+    /// Problems whose plan worked in physics.
+    pub verified: usize,
+    /// `plans_found / problems`.
+    pub plan_found_rate: f64,
+    /// `verified / problems`.
+    pub verified_success_rate: f64,
+    /// Median search time over all problems, s.
+    pub median_planning_s: f64,
+    /// 95th percentile (nearest rank), s.
+    pub p95_planning_s: f64,
+    /// Median time in placement queries, s.
+    pub median_placement_s: f64,
+    /// Mean steps over the plans found.
+    pub mean_steps: Option<f64>,
+    /// Plans that move another object.
+    pub plans_moving_others: usize,
+}
+
+/// The summary of `outcomes` (those of `search`).
+pub fn summarize(search: SearchKind, outcomes: &[&SearchOutcome]) -> SearchSummary {
+    let problems = outcomes.len();
+    let plans_found = outcomes.iter().filter(|o| o.found).count();
+    let verified = outcomes.iter().filter(|o| o.success()).count();
+    let rate = |n: usize| if problems == 0 { 0.0 } else { n as f64 / problems as f64 };
+    let times: Vec<f64> = outcomes.iter().map(|o| o.planning_s).collect();
+    let placement: Vec<f64> = outcomes.iter().map(|o| o.placement_s).collect();
+    let steps: Vec<usize> = outcomes.iter().filter_map(|o| o.steps).collect();
+    SearchSummary {
+        search,
+        problems,
+        plans_found,
+        verified,
+        plan_found_rate: rate(plans_found),
+        verified_success_rate: rate(verified),
+        median_planning_s: percentile(&times, 0.5),
+        p95_planning_s: percentile(&times, 0.95),
+        median_placement_s: percentile(&placement, 0.5),
+        mean_steps: (!steps.is_empty()).then(|| steps.iter().sum::<usize>() as f64 / steps.len() as f64),
+        plans_moving_others: outcomes.iter().filter(|o| o.other_moves.is_some_and(|n| n > 0)).count(),
+    }
+}
+
+/// The `q` quantile by nearest rank (the median of an even count is the mean of the middle
+/// two); 0 for no values.
+pub fn percentile(values: &[f64], q: f64) -> f64 {
+    if values.is_empty() {
+        return 0.0;
+    }
+    let mut v = values.to_vec();
+    v.sort_by(f64::total_cmp);
+    if (q - 0.5).abs() < 1e-12 {
+        let n = v.len();
+        return if n % 2 == 1 {
+            v[n / 2]
+        } else {
+            (v[n / 2 - 1] + v[n / 2]) / 2.0
+        };
+    }
+    let rank = ((q * v.len() as f64).ceil() as usize).clamp(1, v.len());
+    v[rank - 1]
+}
+
+/// The whole report.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct PlanSuiteReport {
+    /// The default search's (the first's) verified success rate.
+    pub verified_success_rate: f64,
+    /// The default search's median planning time, s.
+    pub median_planning_s: f64,
+    /// Per search, over all problems.
+    pub searches: Vec<SearchSummary>,
+    /// Per (category, search).
+    pub categories: Vec<(Category, Vec<SearchSummary>)>,
+    /// Per (kind, search).
+    pub kinds: Vec<(ProblemKind, Vec<SearchSummary>)>,
+    /// Every problem.
+    pub problems: Vec<ProblemOutcome>,
+    /// The command's parameters, for the record.
+    pub protocol: serde_json::Value,
+}
+
+impl PlanSuiteReport {
+    /// The report of `problems` searched with `searches` (each problem's outcomes in that order).
+    pub fn new(searches: &[SearchKind], problems: Vec<ProblemOutcome>, protocol: serde_json::Value) -> Self {
+        let summaries = |filter: &dyn Fn(&ProblemOutcome) -> bool| -> Vec<SearchSummary> {
+            searches
+                .iter()
+                .enumerate()
+                .map(|(i, &s)| {
+                    let outcomes: Vec<&SearchOutcome> = problems
+                        .iter()
+                        .filter(|p| filter(p))
+                        .filter_map(|p| p.searches.get(i))
+                        .collect();
+                    summarize(s, &outcomes)
+                })
+                .collect()
+        };
+        let all = summaries(&|_| true);
+        let mut categories: Vec<Category> = problems.iter().map(|p| p.problem.target).collect();
+        categories.sort_by_key(|c| Category::ALL.iter().position(|a| a == c));
+        categories.dedup();
+        let mut kinds: Vec<ProblemKind> = problems.iter().map(|p| p.problem.kind).collect();
+        kinds.sort();
+        kinds.dedup();
+        PlanSuiteReport {
+            verified_success_rate: all.first().map_or(0.0, |s| s.verified_success_rate),
+            median_planning_s: all.first().map_or(0.0, |s| s.median_planning_s),
+            categories: categories
+                .into_iter()
+                .map(|c| (c, summaries(&|p| p.problem.target == c)))
+                .collect(),
+            kinds: kinds
+                .into_iter()
+                .map(|k| (k, summaries(&|p| p.problem.kind == k)))
+                .collect(),
+            searches: all,
+            problems,
+            protocol,
+        }
+    }
+
+    /// The report as Markdown: the summary side by side, per kind and category, every problem.
+    pub fn to_markdown(&self, command: &str) -> String {
+        let mut s = String::from("# Regrasp benchmark\n\n");
+        let _ = writeln!(s, "Command: `{command}`\n");
+        let _ = writeln!(
+            s,
+            "Every problem counts in every rate: no plan is a failure, and search times include failed searches. \
+             Verified: executed in physics on the true meshes with re-perception (`eval::verify`).\n"
+        );
+        let name = |k: SearchKind| match k {
+            SearchKind::BestFirst => "best-first",
+            SearchKind::DepthFirst => "depth-first",
+        };
+        s += "| search | problems | plan found | verified success | median planning | p95 planning | median in placement queries | mean steps | plans moving a support |\n";
+        s += "|---|---:|---:|---:|---:|---:|---:|---:|---:|\n";
+        for m in &self.searches {
+            let _ = writeln!(
+                s,
+                "| {} | {} | {:.1} % ({}) | **{:.1} %** ({}) | **{:.2} s** | {:.2} s | {:.2} s | {} | {} |",
+                name(m.search),
+                m.problems,
+                100.0 * m.plan_found_rate,
+                m.plans_found,
+                100.0 * m.verified_success_rate,
+                m.verified,
+                m.median_planning_s,
+                m.p95_planning_s,
+                m.median_placement_s,
+                m.mean_steps.map_or("–".into(), |v| format!("{v:.2}")),
+                m.plans_moving_others
+            );
+        }
+        let breakdown = |s: &mut String, title: &str, rows: Vec<(String, &Vec<SearchSummary>)>| {
+            let _ = writeln!(s, "\n## {title}\n");
+            s.push_str("| | problems |");
+            for m in &self.searches {
+                let _ = write!(s, " {0} verified | {0} median s |", name(m.search));
+            }
+            s.push_str("\n|---|---:|");
+            for _ in &self.searches {
+                s.push_str("---:|---:|");
+            }
+            s.push('\n');
+            for (label, sums) in rows {
+                let _ = write!(s, "| {label} | {} |", sums.first().map_or(0, |m| m.problems));
+                for m in sums {
+                    let _ = write!(s, " {}/{} | {:.2} |", m.verified, m.problems, m.median_planning_s);
+                }
+                s.push('\n');
+            }
+        };
+        breakdown(
+            &mut s,
+            "Per kind",
+            self.kinds.iter().map(|(k, v)| (k.name().to_string(), v)).collect(),
+        );
+        breakdown(
+            &mut s,
+            "Per target category",
+            self.categories.iter().map(|(c, v)| (c.to_string(), v)).collect(),
+        );
+        s += "\n## Problems\n\n| problem | support | why not direct | search | plan | s | verified |\n|---|---|---|---|---|---:|---|\n";
+        for p in &self.problems {
+            for o in &p.searches {
+                let plan = if o.found {
+                    format!(
+                        "{} step(s){}",
+                        o.steps.unwrap_or(0),
+                        if o.other_moves.is_some_and(|n| n > 0) {
+                            ", moves the support"
+                        } else {
+                            ""
+                        }
+                    )
+                } else {
+                    format!("none: {}", o.no_plan.as_deref().unwrap_or("?"))
+                };
+                let verified = match (o.verified, &o.failure) {
+                    (Some(true), _) => "yes".to_string(),
+                    (Some(false), Some(why)) => format!("no: {why}"),
+                    (Some(false), None) => "no".to_string(),
+                    (None, _) => "–".to_string(),
+                };
+                let _ = writeln!(
+                    s,
+                    "| {} | {} | {} | {} | {} | {:.2} | {} |",
+                    p.problem.name,
+                    p.problem.support,
+                    p.problem.why_not_direct,
+                    name(o.search),
+                    plan,
+                    o.planning_s,
+                    verified
+                );
+            }
+        }
+        s
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn outcome(found: bool, verified: Option<bool>, s: f64) -> SearchOutcome {
+        SearchOutcome {
+            search: SearchKind::BestFirst,
+            found,
+            no_plan: (!found).then(|| "budget".into()),
+            planning_s: s,
+            placement_queries: 1,
+            placement_s: s / 2.0,
+            steps: found.then_some(2),
+            other_moves: found.then_some(0),
+            motion_rad: None,
+            verified,
+            failure: None,
+        }
+    }
+
+    #[test]
+    fn failures_count_in_every_rate_and_time() {
+        let o = [
+            outcome(true, Some(true), 1.0),
+            outcome(true, Some(false), 2.0),
+            outcome(false, None, 10.0),
+            outcome(true, Some(true), 3.0),
+        ];
+        let refs: Vec<&SearchOutcome> = o.iter().collect();
+        let m = summarize(SearchKind::BestFirst, &refs);
+        assert_eq!((m.problems, m.plans_found, m.verified), (4, 3, 2));
+        assert!((m.verified_success_rate - 0.5).abs() < 1e-12);
+        assert!((m.plan_found_rate - 0.75).abs() < 1e-12);
+        // The failed search's 10 s is in the percentiles.
+        assert!((m.median_planning_s - 2.5).abs() < 1e-12);
+        assert!((m.p95_planning_s - 10.0).abs() < 1e-12);
+        assert_eq!(m.mean_steps, Some(2.0));
+    }
+
+    #[test]
+    fn percentiles_by_nearest_rank() {
+        assert_eq!(percentile(&[], 0.5), 0.0);
+        assert_eq!(percentile(&[3.0, 1.0, 2.0], 0.5), 2.0);
+        let v: Vec<f64> = (1..=20).map(f64::from).collect();
+        assert_eq!(percentile(&v, 0.95), 19.0);
+    }
+}
