@@ -227,10 +227,7 @@ pub fn run(args: EvalPlanArgs) -> anyhow::Result<()> {
     for m in &report.searches {
         println!(
             "{:<11} plan found {:5.1} %  verified {:5.1} %  median {:.2} s  p95 {:.2} s  mean steps {}",
-            match m.search {
-                SearchKind::BestFirst => "best-first",
-                SearchKind::DepthFirst => "dfs",
-            },
+            m.search.name(),
             100.0 * m.plan_found_rate,
             100.0 * m.verified_success_rate,
             m.median_planning_s,
@@ -296,10 +293,7 @@ fn run_problem(
             context,
         )?;
         let (found, stats) = plan(&planner, search)?;
-        let name = match search {
-            SearchKind::BestFirst => "best-first",
-            SearchKind::DepthFirst => "dfs",
-        };
+        let name = search.name();
         let json = match &found {
             Ok(p) => p.to_json(&stats),
             Err(no) => serde_json::json!({ "search": search, "no_plan": no.to_string(), "reason": no, "stats": stats }),
@@ -345,10 +339,7 @@ fn progress_line(o: &ProblemOutcome) -> String {
         .searches
         .iter()
         .map(|s| {
-            let name = match s.search {
-                SearchKind::BestFirst => "best-first",
-                SearchKind::DepthFirst => "dfs",
-            };
+            let name = s.search.name();
             match (s.steps, s.verified) {
                 (Some(n), Some(v)) => format!(
                     "{name} {n} step(s) {:.1} s {}",

@@ -34,6 +34,16 @@ pub enum SearchKind {
     DepthFirst,
 }
 
+impl SearchKind {
+    /// Its name on the command line and in file names: `best-first` or `dfs`.
+    pub fn name(self) -> &'static str {
+        match self {
+            SearchKind::BestFirst => "best-first",
+            SearchKind::DepthFirst => "dfs",
+        }
+    }
+}
+
 impl std::str::FromStr for SearchKind {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, String> {
