@@ -10,7 +10,6 @@
 use super::bad_input;
 use super::plan::{observe, verify_in_physics};
 use anyhow::Context as _;
-use regrasp::eval::grasp::GraspEvalOptions;
 use regrasp::eval::plan_report::{PlanSuiteReport, ProblemOutcome, SearchOutcome};
 use regrasp::eval::plan_suite::{ProblemKind, SuiteOptions, SuiteProblem, generate_problem};
 use regrasp::grasp::GraspContext;
@@ -69,7 +68,7 @@ pub struct EvalPlanArgs {
     /// free cores they include waiting for a core, so time with 1 job (the default).
     #[arg(long, default_value_t = 1)]
     jobs: usize,
-    /// The report (Markdown); `report.json` beside it, the problems' files in `<stem>-problems/`.
+    /// The report (Markdown); `<stem>.json` beside it, the problems' files in `<stem>-problems/`.
     #[arg(long)]
     out: PathBuf,
 }
@@ -97,14 +96,9 @@ pub fn run(args: EvalPlanArgs) -> anyhow::Result<()> {
     };
     settings.validate().map_err(bad_input)?;
     let suite = SuiteOptions {
-        problems: args.problems,
         seed: args.seed,
         split: args.split,
         kinds,
-        grasp: GraspEvalOptions {
-            split: args.split,
-            ..GraspEvalOptions::default()
-        },
         ..SuiteOptions::default()
     };
     let placer = LearnedPlacer::load(
@@ -129,7 +123,7 @@ pub fn run(args: EvalPlanArgs) -> anyhow::Result<()> {
     eprintln!(
         "regrasp benchmark: {} problems ({} split), seed {}, searches {}, {} proposals per query, {} job(s); files in {}",
         args.problems,
-        split_name(args.split),
+        args.split,
         args.seed,
         args.searches,
         args.proposals,
@@ -185,7 +179,7 @@ pub fn run(args: EvalPlanArgs) -> anyhow::Result<()> {
         "problems_asked": args.problems,
         "problems_not_generated": not_generated,
         "seed": args.seed,
-        "split": split_name(args.split),
+        "split": args.split.to_string(),
         "kinds": args.kinds,
         "proposals": args.proposals,
         "cem_iterations": args.cem_iterations,
@@ -198,16 +192,18 @@ pub fn run(args: EvalPlanArgs) -> anyhow::Result<()> {
     });
     let report = PlanSuiteReport::new(&searches, outcomes, protocol);
     let command = format!(
-        "regrasp eval plan --problems {} --seed {} --split {} --kinds {} --searches {} --proposals {} --cem-iterations {} --time-budget {} --trials {} --jobs {} --out {}",
+        "regrasp eval plan --problems {} --seed {} --split {} --kinds {} --searches {} --proposals {} --cem-iterations {} --max-steps {} --time-budget {} --trials {} --backend {} --jobs {} --out {}",
         args.problems,
         args.seed,
-        split_name(args.split),
+        args.split,
         args.kinds,
         args.searches,
         args.proposals,
         args.cem_iterations,
+        args.max_steps,
         args.time_budget,
         args.trials,
+        format!("{:?}", args.backend).to_lowercase(),
         args.jobs,
         args.out.display()
     );
@@ -245,17 +241,7 @@ fn parse_searches(list: &str) -> anyhow::Result<Vec<SearchKind>> {
         .map(|s| s.trim().parse::<SearchKind>())
         .collect::<Result<_, _>>()
         .map_err(|e| bad_input(anyhow::anyhow!("--searches {list}: {e}")))?;
-    if searches.is_empty() {
-        return Err(bad_input(anyhow::anyhow!("--searches: expected at least one search")));
-    }
     Ok(searches)
-}
-
-fn split_name(split: Split) -> &'static str {
-    match split {
-        Split::Train => "train",
-        Split::Test => "test",
-    }
 }
 
 /// Writes the problem's scene and task, reads them back as `regrasp plan` does, and runs every

@@ -4,7 +4,8 @@
 //!
 //! **Owns:** reading the dataset's items for evaluation ([`data`]), the metrics ([`metrics`]), the
 //! evaluation loop over rounds, pairs and methods ([`protocol`]) and the report ([`report`]); the
-//! grasp hold benchmark ([`grasp`]); and the physics verification of regrasp plans ([`verify`]).
+//! grasp hold benchmark ([`grasp`]); the physics verification of regrasp plans ([`verify`]); and
+//! the regrasp benchmark's problems ([`plan_suite`]) and report ([`plan_report`]).
 //! **Must not touch:** how a method places (it calls [`crate::placement::Placer`]), the judge's
 //! physics (it calls [`crate::sim::StabilityJudge::judge`] with the judge's settings), the
 //! dataset's byte format (it calls `dataset::npz`). The methods only ever see point clouds; the

@@ -29,6 +29,7 @@
 //! and are confirmed stable by the judge.
 
 use super::grasp::{GraspEvalError, GraspEvalOptions, ObjectBody, cameras_around, settle_on_table, simulate_grasp};
+use super::verify::without_drop;
 use crate::geometry::{PointCloud, Pose};
 use crate::grasp::{Grasp, GraspContext, check_grasp, synthesize};
 use crate::planner::graph::rejection_name;
@@ -46,9 +47,8 @@ use std::fmt::Write as _;
 /// How the suite is generated. Lengths in metres.
 #[derive(Clone, Debug)]
 pub struct SuiteOptions {
-    /// Problems in the suite. Default 50.
-    pub problems: usize,
-    /// Base seed: problem `i`, attempt `a` draws from `seed::rng(seed, "plan-suite", derive(i, "attempt", a))`.
+    /// Base seed: problem `i`, attempt `a` of kind `k` draws from `seed::rng(seed, "plan-suite",
+    /// derive(i, "attempt", a + 1000 k))`.
     pub seed: u64,
     /// The catalogue half the objects come from. Default test (the benchmark); use train to
     /// choose settings.
@@ -75,7 +75,6 @@ pub struct SuiteOptions {
 impl Default for SuiteOptions {
     fn default() -> Self {
         SuiteOptions {
-            problems: 50,
             seed: 0,
             split: Split::Test,
             categories: Category::ALL.to_vec(),
@@ -218,8 +217,8 @@ pub fn problem_slot(index: usize, options: &SuiteOptions) -> (ProblemKind, Categ
     (kind, category)
 }
 
-/// Generates problem `index` of the suite: its slot's kind, else (a turn-over that no attempt
-/// could construct) an in-hand problem of the same category.
+/// Generates problem `index` of the suite: its slot's kind, else (a blocked or turn-over problem
+/// that no attempt could construct) an in-hand problem of the same category.
 pub fn generate_problem(index: usize, options: &SuiteOptions) -> Result<SuiteProblem, SuiteError> {
     validate(options)?;
     let (kind, category) = problem_slot(index, options);
@@ -289,7 +288,7 @@ fn try_problem(
     let support_category = supports[rng.random_range(0..supports.len())];
     let (instance, shape) = draw_instance(category, options.split, rng)?;
     let (support_instance, support) = draw_instance(support_category, options.split, rng)?;
-    let judge = StabilityJudge::new(release_judge(judge_settings));
+    let judge = StabilityJudge::new(without_drop(judge_settings));
 
     let (x, y) = (rng.random_range(-0.03..0.03), rng.random_range(-0.08..-0.04));
     let rest = settle_on_table(&shape, judge_settings, &yaw(rng), x, y, SETTLE_S)?;
@@ -525,13 +524,6 @@ fn uniform_rotation(rng: &mut seed::Rng) -> UnitQuaternion<f64> {
     UnitQuaternion::from_quaternion(nalgebra::Quaternion::from(q))
 }
 
-/// The judge's settings released in place (no drop): is the pose a rest?
-fn release_judge(settings: &JudgeSettings) -> JudgeSettings {
-    let mut raw = settings.raw().clone();
-    raw.drop_height = 0.0;
-    raw.validate(None).unwrap_or_else(|_| settings.clone())
-}
-
 fn resting_stable(judge: &StabilityJudge, shape: &Shape, pose: &Pose) -> bool {
     judge
         .judge(None, shape, pose, &Trial::nominal())
@@ -663,10 +655,6 @@ fn scene_toml(name: &str, seed: u64, why: &str, objects: &[(Category, Split, usi
         "# regrasp benchmark problem {name} (regrasp eval plan, suite seed {seed}).\n# {why}.\n# Poses: world frame, m; the table is the plane z = 0.\n"
     );
     for (category, split, index, pose) in objects {
-        let split = match split {
-            Split::Train => "train",
-            Split::Test => "test",
-        };
         let _ = write!(
             s,
             "\n[[objects]]\nid = \"{category}\"\ncategory = \"{category}\"\nsplit = \"{split}\"\nindex = {index}\npose = {}\n",
@@ -714,7 +702,6 @@ mod tests {
 
     fn options() -> SuiteOptions {
         SuiteOptions {
-            problems: 4,
             seed: 7,
             split: Split::Train,
             categories: vec![Category::Box, Category::Spoon],
@@ -746,6 +733,8 @@ mod tests {
             let task = parse_task(&p.task_toml, Path::new("suite/task.toml")).unwrap_or_else(|e| panic!("{e}"));
             assert_eq!(scene.objects.len(), 2);
             assert_eq!(task.target, "box");
+            // Every kind is built for the box, none falls back to in-hand.
+            assert_eq!(p.kind, problem_slot(index, &o).0, "{}: {}", p.name, p.why_not_direct);
             let shapes = scene.build_shapes().unwrap_or_else(|e| panic!("{e}"));
             let start = scene.objects[0].object_in_world;
             match p.kind {

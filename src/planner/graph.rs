@@ -407,7 +407,6 @@ impl<'a> Planner<'a> {
             Support::Hand => return Ok(Vec::new()),
         };
         let started = Instant::now();
-        let cloud = object.cloud_at(&observed);
         // Each table patch draws its own proposals: the network centres both clouds, so one
         // seed for all patches would repeat the same placements relative to each patch.
         let seed_tag = match support {
@@ -417,7 +416,7 @@ impl<'a> Planner<'a> {
         let index = seed::derive(k as u64, &seed_tag, support_pose.unwrap_or(0) as u64);
         let mut rng = seed::rng(self.settings.seed, "planner/place", index);
         let query = PlacementQuery {
-            object: cloud,
+            object: object.cloud_at(&observed),
             support: support_cloud,
         };
         let mut scored = self
@@ -432,15 +431,19 @@ impl<'a> Planner<'a> {
         let accepted = scored.len();
         scored.sort_by(|a, b| b.score.total_cmp(&a.score));
         scored.truncate(self.settings.placements_per_support);
-        // How far each kept placement turns the object's up direction (diagnostics).
+        // How far each kept placement turns the object's up direction (diagnostics; tracing
+        // evaluates it only when the event is enabled).
         let up = observed.rotation.inverse() * nalgebra::Vector3::z();
-        let turned_deg: Vec<f64> = scored
-            .iter()
-            .map(|s| {
-                let r = (s.placement * observed).rotation;
-                (r.inverse() * nalgebra::Vector3::z()).angle(&up).to_degrees().round()
-            })
-            .collect();
+        let turned_deg = |scored: &[crate::placement::ScoredPlacement]| -> Vec<f64> {
+            scored
+                .iter()
+                .map(|s| {
+                    let r = (s.placement * observed).rotation;
+                    (r.inverse() * nalgebra::Vector3::z()).angle(&up).to_degrees().round()
+                })
+                .collect()
+        };
+        tracing::debug!(object = %object.id, turned_deg = ?turned_deg(&scored), "placements kept");
         let out: Vec<(PoseId, f64)> = scored
             .into_iter()
             .map(|s| {
@@ -462,7 +465,6 @@ impl<'a> Planner<'a> {
             support = ?support,
             accepted,
             kept = out.len(),
-            ?turned_deg,
             seconds = started.elapsed().as_secs_f64(),
             "placement query"
         );

@@ -28,7 +28,7 @@ pub mod task_file;
 
 /// CEM generations of the planner's placement queries: none. On the train split's suite
 /// (`regrasp eval plan --split train --problems 12`) one generation verified the same problems
-/// as none (6 / 12) at five times the query time, so the planner takes the classifier's scores of
+/// as none (6 / 12) at 3–4 times the query time (1.6 s against 0.45 s), so the planner takes the classifier's scores of
 /// the proposals as they are. `regrasp place` and the placement benchmark keep the paper's one.
 pub const PLANNING_CEM_ITERATIONS: usize = 0;
 
