@@ -10,7 +10,7 @@
 use super::baselines::check_query;
 use super::cem::{CemSettings, refine};
 use super::models::{CLASSIFIER_ROWS, ModelError, ModelSettings, PlacementModels, sigmoid};
-use super::preprocess::{POINTS_PER_CLOUD, PreparedCloud, vector_to_pose, world_from_centred};
+use super::preprocess::{POINTS_PER_CLOUD, PreparedCloud, centred_from_world, vector_to_pose, world_from_centred};
 use super::{PlacementError, PlacementQuery, Placer, ScoredPlacement};
 use crate::geometry::Pose;
 use crate::seed::Rng;
@@ -138,6 +138,23 @@ impl LearnedPlacer {
         Ok((out, timings))
     }
 
+    /// The stable probabilities of world-frame `placements` of the query (as
+    /// [`ScoredPlacement::placement`]), in batched classifier calls.
+    pub fn score_world(&self, query: &PlacementQuery, placements: &[Pose]) -> Result<Vec<f64>, PlacementError> {
+        check_query(query)?;
+        let object = PreparedCloud::new(&query.object.points).ok_or(PlacementError::EmptyCloud { which: "object" })?;
+        let support =
+            PreparedCloud::new(&query.support.points).ok_or(PlacementError::EmptyCloud { which: "support" })?;
+        if placements.is_empty() {
+            return Ok(Vec::new());
+        }
+        let centred: Vec<Pose> = placements
+            .iter()
+            .map(|t| centred_from_world(t, &object.offset, &support.offset))
+            .collect();
+        Ok(self.score_centred(&object, &support, &centred)?)
+    }
+
     /// The stable probabilities of centred placements `placements_centred` (`T_c`, object
     /// centred frame → support centred frame) of prepared clouds, in batched classifier calls.
     pub fn score_centred(
@@ -183,6 +200,10 @@ impl Placer for LearnedPlacer {
     fn place(&self, query: &PlacementQuery, n: usize, rng: &mut Rng) -> Result<Vec<ScoredPlacement>, PlacementError> {
         self.place_timed(query, n, rng).map(|(out, _)| out)
     }
+
+    fn score(&self, query: &PlacementQuery, placements: &[Pose]) -> Option<Result<Vec<f64>, PlacementError>> {
+        Some(self.score_world(query, placements))
+    }
 }
 
 #[cfg(test)]
@@ -190,7 +211,6 @@ mod tests {
     use super::*;
     use crate::geometry::{Frame, PointCloud};
     use crate::placement::models::model_dir;
-    use crate::placement::preprocess::centred_from_world;
     use crate::seed;
     use nalgebra::Point3;
 

@@ -23,6 +23,7 @@ pub mod learned;
 mod manifest;
 pub mod models;
 pub mod preprocess;
+pub mod rests;
 
 use crate::geometry::{PointCloud, Pose};
 use crate::seed::Rng;
@@ -53,6 +54,14 @@ pub trait Placer {
     /// Proposes `n` placements for the query, best first is not required; every random choice
     /// comes from `rng`.
     fn place(&self, query: &PlacementQuery, n: usize, rng: &mut Rng) -> Result<Vec<ScoredPlacement>, PlacementError>;
+
+    /// The method's stability scores of `placements` of the query (world-frame rigid motions,
+    /// as in [`ScoredPlacement::placement`]), in order; `None` for a method that cannot judge a
+    /// placement it did not propose itself (the baselines).
+    fn score(&self, query: &PlacementQuery, placements: &[Pose]) -> Option<Result<Vec<f64>, PlacementError>> {
+        let _ = (query, placements);
+        None
+    }
 }
 
 /// Why a placement query failed.

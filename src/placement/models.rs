@@ -33,6 +33,12 @@ pub const CLASSIFIER_ROWS: usize = 2 * POINTS_PER_CLOUD;
 /// Default classifier mini-batch (candidates per call), as the paper's code.
 pub const DEFAULT_CLASSIFIER_BATCH: usize = 64;
 
+/// With a fixed tract batch larger than this, the classifier is also planned for this many
+/// candidates, and calls with fewer than a full batch left go through that plan in chunks of this
+/// size: a handful of candidates (a query's turned rests, a CEM remainder) then costs a few
+/// small calls instead of one call padded to the full batch.
+pub const SMALL_CLASSIFIER_BATCH: usize = 8;
+
 /// Why a model could not be loaded or run.
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
@@ -304,6 +310,8 @@ impl ProposalNet {
 #[derive(Debug)]
 pub struct StabilityClassifier {
     graph: Graph,
+    /// The plan for [`SMALL_CLASSIFIER_BATCH`] candidates (tract with a larger fixed batch only).
+    small: Option<Graph>,
     batch: usize,
     threads: usize,
 }
@@ -365,6 +373,20 @@ impl StabilityClassifier {
             (Self::INPUTS[1], Dtype::I64, &[None, Some(SA1_CENTROIDS), Some(K)]),
             (Self::INPUTS[2], Dtype::I64, &[None, Some(SA2_CENTROIDS), Some(K)]),
         ];
+        let batch = settings.classifier_batch.max(1);
+        let fixed = settings.backend == Backend::Tract && settings.tract_fixed_batch;
+        let small = if fixed && batch > SMALL_CLASSIFIER_BATCH {
+            Some(Graph::load(
+                path.clone(),
+                bytes,
+                &inputs,
+                settings.backend,
+                settings.threads,
+                Some(SMALL_CLASSIFIER_BATCH),
+            )?)
+        } else {
+            None
+        };
         Ok(StabilityClassifier {
             graph: Graph::load(
                 path,
@@ -372,9 +394,10 @@ impl StabilityClassifier {
                 &inputs,
                 settings.backend,
                 settings.threads,
-                settings.tract_fixed_batch.then_some(settings.classifier_batch.max(1)),
+                settings.tract_fixed_batch.then_some(batch),
             )?,
-            batch: settings.classifier_batch.max(1),
+            small,
+            batch,
             threads: settings.threads.max(1),
         })
     }
@@ -397,7 +420,7 @@ impl StabilityClassifier {
     /// over the threads that computed them (thread time, not wall time).
     pub fn stable_logits_timed(&self, points: &[[f32; 4]]) -> Result<(Vec<f32>, Duration), ModelError> {
         let candidates = self.candidates(points)?;
-        let chunks: Vec<&[grouping::Candidate]> = candidates.chunks(self.batch).collect();
+        let chunks = self.chunks(candidates);
         let tract = matches!(self.graph.engine, Engine::Tract(_));
         let knn_threads = if tract { 1 } else { self.threads };
         let run = |chunk: &[grouping::Candidate]| -> TimedBatch {
@@ -464,10 +487,26 @@ impl StabilityClassifier {
             });
         }
         let mut logits = Vec::with_capacity(candidates.len());
-        for (c, n) in candidates.chunks(self.batch).zip(neighbours.chunks(self.batch)) {
-            logits.extend(self.run_batch(c, n)?);
+        let mut start = 0;
+        for c in self.chunks(candidates) {
+            logits.extend(self.run_batch(c, &neighbours[start..start + c.len()])?);
+            start += c.len();
         }
         Ok(logits)
+    }
+
+    /// The graph calls of `candidates`, in order: full batches, then what is left in chunks of
+    /// [`SMALL_CLASSIFIER_BATCH`] when there is a small plan.
+    fn chunks<'c>(&self, candidates: &'c [grouping::Candidate]) -> Vec<&'c [grouping::Candidate]> {
+        let full = candidates.len() / self.batch * self.batch;
+        let (head, rest) = candidates.split_at(full);
+        let mut out: Vec<&[grouping::Candidate]> = head.chunks(self.batch).collect();
+        match self.small {
+            Some(_) => out.extend(rest.chunks(SMALL_CLASSIFIER_BATCH)),
+            None if !rest.is_empty() => out.push(rest),
+            None => {}
+        }
+        out
     }
 
     /// `points` as whole candidates, or an error when it is not a multiple of 2048 rows.
@@ -489,7 +528,11 @@ impl StabilityClassifier {
     /// dropped.
     fn run_batch(&self, candidates: &[grouping::Candidate], nb: &[CandidateNeighbours]) -> BatchResult {
         let real = candidates.len();
-        let b = self.graph.fixed_batch.map_or(real, |fixed| fixed.max(real));
+        let graph = match &self.small {
+            Some(small) if real <= SMALL_CLASSIFIER_BATCH => small,
+            _ => &self.graph,
+        };
+        let b = graph.fixed_batch.map_or(real, |fixed| fixed.max(real));
         let padded: Vec<grouping::Candidate>;
         let padded_nb: Vec<CandidateNeighbours>;
         let (candidates, nb) = match (candidates.last(), nb.last()) {
@@ -511,7 +554,7 @@ impl StabilityClassifier {
         let flat = candidates.as_flattened().as_flattened();
         let n1: Vec<i64> = nb.iter().flat_map(|n| n.sa1.as_flattened()).copied().collect();
         let n2: Vec<i64> = nb.iter().flat_map(|n| n.sa2.as_flattened()).copied().collect();
-        let (shape, data) = self.graph.run(&[
+        let (shape, data) = graph.run(&[
             Input {
                 name: Self::INPUTS[0],
                 shape: vec![b, CLASSIFIER_ROWS, 4],
@@ -531,7 +574,7 @@ impl StabilityClassifier {
         let expected = vec![b, 1];
         if shape != expected || data.len() != b {
             return Err(ModelError::OutputShape {
-                path: self.graph.path.clone(),
+                path: graph.path.clone(),
                 output: "stable_logit",
                 found: shape,
                 expected,
@@ -539,7 +582,7 @@ impl StabilityClassifier {
         }
         let mut data = data;
         data.truncate(real);
-        check_finite(&self.graph.path, "stable_logit", &data)?;
+        check_finite(&graph.path, "stable_logit", &data)?;
         Ok(data)
     }
 }
@@ -742,6 +785,21 @@ mod tests {
             );
         }
         assert_eq!(symbolic.classifier.graph.fixed_batch, None);
+        assert!(symbolic.classifier.small.is_none());
+        // The default batch (64) also plans a small batch: fewer candidates go through it.
+        let default = load(&ModelSettings::default());
+        assert_eq!(
+            default.classifier.small.as_ref().and_then(|g| g.fixed_batch),
+            Some(SMALL_CLASSIFIER_BATCH)
+        );
+        let logits = default.classifier.stable_logits(&points).unwrap();
+        let d = max_diff(logits.iter().copied(), reference.iter().copied());
+        assert!(logits.len() == f.stable_logit.len() && d <= 1e-5, "small plan: {d}");
+        // 64 + 19 candidates: one full call, then three small ones.
+        let (one, _) = points.as_chunks::<CLASSIFIER_ROWS>();
+        let many: Vec<grouping::Candidate> = (0..83).map(|i| one[i % one.len()]).collect();
+        let sizes: Vec<usize> = default.classifier.chunks(&many).iter().map(|c| c.len()).collect();
+        assert_eq!(sizes, vec![64, 8, 8, 3]);
     }
 
     #[cfg(feature = "ort")]
