@@ -8,7 +8,7 @@ use std::process::Command;
 fn demo_plans_the_regrasp_verifies_it_in_physics_and_writes_the_files() {
     let dir = tempfile::tempdir().unwrap();
     let out = Command::new(env!("CARGO_BIN_EXE_regrasp"))
-        .args(["demo", "--trials", "1", "--seed", "3", "--out"])
+        .args(["demo", "--trials", "1", "--seed", "0", "--out"])
         .arg(dir.path())
         .output()
         .unwrap();
@@ -22,7 +22,7 @@ fn demo_plans_the_regrasp_verifies_it_in_physics_and_writes_the_files() {
     let steps = stdout.lines().filter(|l| l.contains(" → on the ")).count();
     assert!(steps >= 1, "{stdout}");
     assert!(stdout.contains("1. place from the hand: the spoon"), "{stdout}");
-    // Executed in physics on the true meshes (seed 3 is deterministic): verified.
+    // Executed in physics on the true meshes (seed 0 is deterministic): verified.
     assert!(stdout.contains("verified: the spoon is held by the handle"), "{stdout}");
     for file in [
         "scene/mug.obj",

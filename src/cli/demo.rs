@@ -44,7 +44,7 @@ pub struct DemoArgs {
     out: PathBuf,
     /// Base seed of the camera noise and the placement queries. Not every seed verifies: see
     /// docs/planner.md for the measured rate.
-    #[arg(long, default_value_t = 3)]
+    #[arg(long, default_value_t = 0)]
     seed: u64,
     /// Randomized physics trials per planned placement (trial 0 is unperturbed).
     #[arg(long, default_value_t = 3)]

@@ -9,6 +9,7 @@
 
 use super::bad_input;
 use super::plan::{observe, verify_in_physics};
+use super::plan_flags::PlacementFlags;
 use anyhow::Context as _;
 use regrasp::eval::plan_report::{PlanSuiteReport, ProblemOutcome, SearchOutcome};
 use regrasp::eval::plan_suite::{ProblemKind, SuiteOptions, SuiteProblem, generate_problem};
@@ -46,6 +47,8 @@ pub struct EvalPlanArgs {
     /// Placements proposed per placement query.
     #[arg(long, default_value_t = PlannerSettings::default().proposals)]
     proposals: usize,
+    #[command(flatten)]
+    placement: PlacementFlags,
     /// CEM generations refining each query's proposals (0: the proposals as scored).
     #[arg(long, default_value_t = regrasp::planner::PLANNING_CEM_ITERATIONS)]
     cem_iterations: usize,
@@ -90,6 +93,9 @@ pub fn run(args: EvalPlanArgs) -> anyhow::Result<()> {
         .map_err(|e| bad_input(anyhow::anyhow!("--kinds {}: {e}", args.kinds)))?;
     let settings = PlannerSettings {
         proposals: args.proposals,
+        turned_rests_per_support: args.placement.turned_rests,
+        start_grasps_per_object: args.placement.start_grasps,
+        share_table_queries: !args.placement.query_every_patch,
         max_steps: args.max_steps,
         time_budget_s: args.time_budget,
         ..PlannerSettings::default()
@@ -182,6 +188,9 @@ pub fn run(args: EvalPlanArgs) -> anyhow::Result<()> {
         "split": args.split.to_string(),
         "kinds": args.kinds,
         "proposals": args.proposals,
+        "turned_rests": args.placement.turned_rests,
+        "start_grasps": args.placement.start_grasps,
+        "query_every_patch": args.placement.query_every_patch,
         "cem_iterations": args.cem_iterations,
         "max_steps": args.max_steps,
         "time_budget_s": args.time_budget,
@@ -192,13 +201,20 @@ pub fn run(args: EvalPlanArgs) -> anyhow::Result<()> {
     });
     let report = PlanSuiteReport::new(&searches, outcomes, protocol);
     let command = format!(
-        "regrasp eval plan --problems {} --seed {} --split {} --kinds {} --searches {} --proposals {} --cem-iterations {} --max-steps {} --time-budget {} --trials {} --backend {} --jobs {} --out {}",
+        "regrasp eval plan --problems {} --seed {} --split {} --kinds {} --searches {} --proposals {} --turned-rests {} --start-grasps {}{} --cem-iterations {} --max-steps {} --time-budget {} --trials {} --backend {} --jobs {} --out {}",
         args.problems,
         args.seed,
         args.split,
         args.kinds,
         args.searches,
         args.proposals,
+        args.placement.turned_rests,
+        args.placement.start_grasps,
+        if args.placement.query_every_patch {
+            " --query-every-patch"
+        } else {
+            ""
+        },
         args.cem_iterations,
         args.max_steps,
         args.time_budget,

@@ -14,6 +14,7 @@ mod motion;
 mod observed;
 mod place;
 mod plan;
+mod plan_flags;
 mod render;
 mod shapes;
 mod train;

@@ -6,6 +6,7 @@
 //! internals; meshes beyond rendering them.
 
 use super::bad_input;
+use super::plan_flags::PlacementFlags;
 use anyhow::Context as _;
 use regrasp::eval::verify::{Verification, VerifyOptions, verify_plan};
 use regrasp::grasp::GraspContext;
@@ -47,6 +48,8 @@ pub struct PlanArgs {
     /// Placements proposed per query (the paper: 128).
     #[arg(long, default_value_t = PlannerSettings::default().proposals)]
     proposals: usize,
+    #[command(flatten)]
+    placement: PlacementFlags,
     /// CEM generations refining each query's proposals (0: the proposals as scored).
     #[arg(long, default_value_t = regrasp::planner::PLANNING_CEM_ITERATIONS)]
     cem_iterations: usize,
@@ -101,6 +104,9 @@ pub fn run(args: PlanArgs) -> anyhow::Result<()> {
         max_nodes: args.max_nodes,
         time_budget_s: args.time_budget,
         proposals: args.proposals,
+        turned_rests_per_support: args.placement.turned_rests,
+        start_grasps_per_object: args.placement.start_grasps,
+        share_table_queries: !args.placement.query_every_patch,
         move_others: !args.target_only,
         seed: args.seed,
         ..PlannerSettings::default()

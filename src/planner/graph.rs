@@ -13,8 +13,8 @@
 use super::PlanError;
 use super::problem::{Problem, Start};
 use crate::geometry::{Frame, PointCloud, Pose};
-use crate::grasp::{Grasp, GraspContext, GraspRejection, ReachedGrasp, check_grasp, object_grasps};
-use crate::placement::{PlacementQuery, Placer};
+use crate::grasp::{Grasp, GraspContext, GraspRejection, ReachedGrasp, check_grasp, object_grasps, synthesize};
+use crate::placement::{PlacementQuery, Placer, ScoredPlacement, rests};
 use crate::robot::Joints;
 use crate::robot::collision::{CheckOptions, Support as HeldSupport};
 use crate::robot::obstacles::{CollisionScene, HeldObject, Obstacle, ObstacleSettings};
@@ -33,10 +33,28 @@ pub struct PlannerSettings {
     pub threshold: f64,
     /// Most accepted placements kept per query, best score first. Default 8.
     pub placements_per_support: usize,
+    /// Most turned rests added to a table query, best score first (0: none): faces of the
+    /// object's hull it can be turned onto ([`crate::placement::rests`]), scored by the placer's
+    /// classifier and kept above `threshold`, because the proposal network keeps the face up
+    /// that it sees up. Default 6 (every face [`crate::placement::rests`] returns by default).
+    pub turned_rests_per_support: usize,
+    /// A hull face counts as a turned rest when putting it down turns the object's up direction
+    /// by at least this much, deg (smaller turns the network proposes itself). Default 30.
+    pub min_rest_turn_deg: f64,
     /// Grasps kept per object (best pairs first). Default 32.
     pub grasps_per_object: usize,
     /// Approach directions kept per contact pair, spread around the contact line. Default 4.
     pub approaches_per_pair: usize,
+    /// Grasps of a resting object that pass every check where it was observed (synthesised
+    /// there on the bare table), merged with the spread ones in quality order. Default 0: on
+    /// the train suite they found one more turn-over plan, whose pick slipped in physics, and
+    /// lost a blocked problem to a pick that slipped.
+    pub start_grasps_per_object: usize,
+    /// Whether one placement query per object serves every table patch (default true): the
+    /// patches are the same flat square, the networks see both clouds centred, so a query on
+    /// patch 0 holds on every patch once moved there (see `Planner::moved_to_patch`), at a
+    /// third of the queries. `false`: each patch is queried with its own seed.
+    pub share_table_queries: bool,
     /// Centres (x, y) of the table patches offered as supports, world frame. Default: the
     /// workspace centre and 18 cm to either side.
     pub table_regions: Vec<[f64; 2]>,
@@ -71,8 +89,12 @@ impl Default for PlannerSettings {
             proposals: 128,
             threshold: 0.8,
             placements_per_support: 8,
+            turned_rests_per_support: 6,
+            min_rest_turn_deg: 30.0,
             grasps_per_object: 32,
             approaches_per_pair: 4,
+            start_grasps_per_object: 0,
+            share_table_queries: true,
             table_regions: vec![[0.0, 0.0], [0.0, 0.18], [0.0, -0.18]],
             table_patch: 0.3,
             table_spacing: 0.01,
@@ -101,6 +123,13 @@ impl PlannerSettings {
         }
         if self.placements_per_support == 0 {
             return Err(bad("placements_per_support", 0.0, ">= 1"));
+        }
+        if !(0.0..=180.0).contains(&self.min_rest_turn_deg) {
+            return Err(bad(
+                "min_rest_turn_deg",
+                self.min_rest_turn_deg,
+                "0 <= value <= 180 deg",
+            ));
         }
         if self.grasps_per_object == 0 {
             return Err(bad("grasps_per_object", 0.0, ">= 1"));
@@ -199,8 +228,11 @@ pub struct Counters {
     pub placement_queries: usize,
     /// Placements accepted (score above threshold) over all queries.
     pub placements_accepted: usize,
-    /// Placements kept as nodes (at most `placements_per_support` per query).
+    /// Placements kept as nodes (at most `placements_per_support` per query, plus the turned
+    /// rests).
     pub placements_kept: usize,
+    /// Of which: turned rests on the table (at most `turned_rests_per_support` per query).
+    pub turned_rests_kept: usize,
     /// Candidate edges (placement × grasp) checked.
     pub edges_checked: usize,
     /// Edges found valid.
@@ -221,6 +253,57 @@ pub struct Counters {
     pub goal_test_s: f64,
 }
 
+/// A hull face an object can be turned onto, scored once (see [`Planner::scored_rests`]).
+#[derive(Clone, Copy, Debug)]
+struct TurnedRest {
+    /// The world-frame rotation that puts the face down.
+    rotation: nalgebra::UnitQuaternion<f64>,
+    /// The estimated centre of mass at the observed pose, world frame.
+    com: Point3<f64>,
+    /// The lowest point of the (completed) cloud once turned, relative to `com`, m.
+    lowest: f64,
+    /// The placer's score.
+    score: f64,
+}
+
+impl TurnedRest {
+    /// The placement putting the rest down on a table at `height` with its centre of mass over
+    /// (`x`, `y`), turned `quarter` × 90° about the vertical.
+    fn at(&self, x: f64, y: f64, height: f64, quarter: u8) -> Pose {
+        let yaw = nalgebra::UnitQuaternion::from_axis_angle(
+            &nalgebra::Vector3::z_axis(),
+            f64::from(quarter) * std::f64::consts::FRAC_PI_2,
+        );
+        Pose::from_parts(
+            nalgebra::Translation3::new(x, y, height - self.lowest),
+            yaw * self.rotation,
+        ) * nalgebra::Translation3::from(-self.com.coords)
+    }
+}
+
+/// An object's table query, shared by the patches (see `share_table_queries`).
+#[derive(Clone, Debug)]
+struct TableQuery {
+    /// The kept placements, on patch 0.
+    kept: Vec<ScoredPlacement>,
+    /// How many the placer scored above the threshold.
+    accepted: usize,
+    /// The query (the object's cloud, patch 0's).
+    query: PlacementQuery,
+}
+
+/// The (x, y) centre of a cloud's bounding box.
+fn query_centre(cloud: &PointCloud) -> [f64; 2] {
+    let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+    for p in &cloud.points {
+        for (a, v) in [f64::from(p.x), f64::from(p.y)].into_iter().enumerate() {
+            lo[a] = lo[a].min(v);
+            hi[a] = hi[a].max(v);
+        }
+    }
+    [(lo[0] + hi[0]) / 2.0, (lo[1] + hi[1]) / 2.0]
+}
+
 /// The planner for one problem: settings, the placer, the robot and every cache.
 pub struct Planner<'a> {
     /// The problem.
@@ -234,6 +317,8 @@ pub struct Planner<'a> {
     grasps: RefCell<HashMap<usize, Vec<Grasp>>>,
     held: RefCell<HashMap<usize, HeldObject>>,
     placements: RefCell<HashMap<PlacementKey, Vec<(PoseId, f64)>>>,
+    turned: RefCell<HashMap<usize, Vec<TurnedRest>>>,
+    table_queries: RefCell<HashMap<usize, TableQuery>>,
     /// The search's counters.
     pub counters: RefCell<Counters>,
 }
@@ -258,6 +343,8 @@ impl<'a> Planner<'a> {
             grasps: RefCell::new(HashMap::new()),
             held: RefCell::new(HashMap::new()),
             placements: RefCell::new(HashMap::new()),
+            turned: RefCell::new(HashMap::new()),
+            table_queries: RefCell::new(HashMap::new()),
             counters: RefCell::new(Counters::default()),
         })
     }
@@ -356,6 +443,27 @@ impl<'a> Planner<'a> {
             object: object.id.clone(),
             source: Box::new(source),
         })?;
+        // The spread approaches serve the far ends of edges (a turned placement); an object
+        // resting where it was observed also needs grasps that pick it there.
+        if !self.starts_in_hand(k) && self.settings.start_grasps_per_object > 0 {
+            let picks = synthesize(
+                &object.cloud_at(&pose),
+                &pose,
+                self.context,
+                &table,
+                None,
+                self.settings.start_grasps_per_object,
+            )
+            .map_err(|source| PlanError::Grasp {
+                object: object.id.clone(),
+                source: Box::new(source),
+            })?;
+            // One list in quality order (both lists rate a grasp alike, at the observed pose);
+            // the sort is stable, so equal grasps keep the spread list's first.
+            grasps.extend(picks.grasps);
+            grasps.sort_by(|a, b| b.quality.total_cmp(&a.quality));
+            grasps.dedup_by(|a, b| a == b);
+        }
         if k == self.problem.target {
             grasps.insert(0, self.problem.target_grasp);
             if let Start::InHand { grasp } = self.problem.start {
@@ -398,39 +506,46 @@ impl<'a> Planner<'a> {
         }
         let object = &self.problem.objects[k];
         let observed = self.problem.initial.poses[k];
-        let (support_name, support_cloud) = match support {
-            Support::Table(i) => ("table".to_string(), self.table_patch(i)),
-            Support::Object(j) => (
-                self.problem.objects[j].id.clone(),
-                self.problem.objects[j].cloud_at(&self.pose(j, node.poses[j])),
-            ),
-            Support::Hand => return Ok(Vec::new()),
-        };
         let started = Instant::now();
-        // Each table patch draws its own proposals: the network centres both clouds, so one
-        // seed for all patches would repeat the same placements relative to each patch.
-        let seed_tag = match support {
-            Support::Table(i) => format!("table/{i}"),
-            _ => support_name.clone(),
+        let (scored, accepted, query, queried) = match support {
+            Support::Table(i) if self.settings.share_table_queries => {
+                let (q, queried) = self.table_query(k)?;
+                let moved = q.kept.iter().map(|s| self.moved_to_patch(k, s, i)).collect();
+                // Accepted placements are counted once, with the query that found them.
+                (moved, if queried { q.accepted } else { 0 }, q.query, queried)
+            }
+            _ => {
+                let (support_name, support_cloud) = match support {
+                    Support::Table(i) => ("table".to_string(), self.table_patch(i)),
+                    Support::Object(j) => (
+                        self.problem.objects[j].id.clone(),
+                        self.problem.objects[j].cloud_at(&self.pose(j, node.poses[j])),
+                    ),
+                    Support::Hand => return Ok(Vec::new()),
+                };
+                // Each table patch draws its own proposals: the network centres both clouds, so
+                // one seed for all patches would repeat the same placements relative to each.
+                let seed_tag = match support {
+                    Support::Table(i) => format!("table/{i}"),
+                    _ => support_name.clone(),
+                };
+                let query = PlacementQuery {
+                    object: object.cloud_at(&observed),
+                    support: support_cloud,
+                };
+                let index = seed::derive(k as u64, &seed_tag, support_pose.unwrap_or(0) as u64);
+                let (scored, accepted) = self.query(k, &query, &support_name, index)?;
+                (scored, accepted, query, true)
+            }
         };
-        let index = seed::derive(k as u64, &seed_tag, support_pose.unwrap_or(0) as u64);
-        let mut rng = seed::rng(self.settings.seed, "planner/place", index);
-        let query = PlacementQuery {
-            object: object.cloud_at(&observed),
-            support: support_cloud,
+        let mut scored = scored;
+        let turned = match support {
+            Support::Table(i) => self.turned_rests(k, i, &query)?,
+            _ => Vec::new(),
         };
-        let mut scored = self
-            .placer
-            .place(&query, self.settings.proposals, &mut rng)
-            .map_err(|source| PlanError::Placement {
-                object: object.id.clone(),
-                support: support_name,
-                source: Box::new(source),
-            })?;
-        scored.retain(|s| s.score > self.settings.threshold);
-        let accepted = scored.len();
-        scored.sort_by(|a, b| b.score.total_cmp(&a.score));
-        scored.truncate(self.settings.placements_per_support);
+        let accepted = accepted + turned.len();
+        let turned_kept = turned.len();
+        scored.extend(turned);
         // How far each kept placement turns the object's up direction (diagnostics; tracing
         // evaluates it only when the event is enabled).
         let up = observed.rotation.inverse() * nalgebra::Vector3::z();
@@ -456,9 +571,10 @@ impl<'a> Planner<'a> {
             })
             .collect();
         let mut counters = self.counters.borrow_mut();
-        counters.placement_queries += 1;
+        counters.placement_queries += usize::from(queried);
         counters.placements_accepted += accepted;
         counters.placements_kept += out.len();
+        counters.turned_rests_kept += turned_kept;
         counters.placement_s += started.elapsed().as_secs_f64();
         tracing::debug!(
             object = %object.id,
@@ -471,6 +587,171 @@ impl<'a> Planner<'a> {
         drop(counters);
         self.placements.borrow_mut().insert(key, out.clone());
         Ok(out)
+    }
+
+    /// The placer's placements of object `k` for `query` (the network's seed from `index`):
+    /// those above `threshold`, best first, at most `placements_per_support`, and how many were
+    /// above `threshold`.
+    fn query(
+        &self,
+        k: usize,
+        query: &PlacementQuery,
+        support_name: &str,
+        index: u64,
+    ) -> Result<(Vec<ScoredPlacement>, usize), PlanError> {
+        let mut rng = seed::rng(self.settings.seed, "planner/place", index);
+        let mut scored = self
+            .placer
+            .place(query, self.settings.proposals, &mut rng)
+            .map_err(|source| PlanError::Placement {
+                object: self.problem.objects[k].id.clone(),
+                support: support_name.to_string(),
+                source: Box::new(source),
+            })?;
+        scored.retain(|s| s.score > self.settings.threshold);
+        let accepted = scored.len();
+        scored.sort_by(|a, b| b.score.total_cmp(&a.score));
+        scored.truncate(self.settings.placements_per_support);
+        Ok((scored, accepted))
+    }
+
+    /// Object `k`'s placements on the table, queried once on patch 0 (see
+    /// `share_table_queries`), and whether this call ran the query (`false`: from the cache).
+    fn table_query(&self, k: usize) -> Result<(TableQuery, bool), PlanError> {
+        if let Some(q) = self.table_queries.borrow().get(&k) {
+            return Ok((q.clone(), false));
+        }
+        let object = &self.problem.objects[k];
+        let query = PlacementQuery {
+            object: object.cloud_at(&self.problem.initial.poses[k]),
+            support: self.table_patch(0),
+        };
+        let index = seed::derive(k as u64, "table", 0);
+        let (kept, accepted) = self.query(k, &query, "table", index)?;
+        let q = TableQuery { kept, accepted, query };
+        self.table_queries.borrow_mut().insert(k, q.clone());
+        Ok((q, true))
+    }
+
+    /// A table placement of object `k` made on patch 0, moved to patch `i`: turned `i` × 90°
+    /// about the vertical through the placed cloud's centroid, then shifted by the patches'
+    /// offset. On a flat table neither changes whether it rests; the turn gives each patch
+    /// other headings for the arm.
+    fn moved_to_patch(&self, k: usize, s: &ScoredPlacement, i: usize) -> ScoredPlacement {
+        if i == 0 {
+            return s.clone();
+        }
+        let cloud = self.problem.objects[k].cloud_at(&self.problem.initial.poses[k]);
+        let n = cloud.points.len().max(1) as f64;
+        let centroid = cloud
+            .points
+            .iter()
+            .fold(nalgebra::Vector3::zeros(), |acc, p| acc + p.coords.cast::<f64>())
+            / n;
+        let placed = s.placement * Point3::from(centroid);
+        let [x0, y0] = self.settings.table_regions[0];
+        let [xi, yi] = self.settings.table_regions[i];
+        let yaw = nalgebra::UnitQuaternion::from_axis_angle(
+            &nalgebra::Vector3::z_axis(),
+            (i % 4) as f64 * std::f64::consts::FRAC_PI_2,
+        );
+        let turn = Pose::from_parts(nalgebra::Translation3::from(placed.coords), yaw)
+            * nalgebra::Translation3::from(-placed.coords);
+        ScoredPlacement {
+            placement: Pose::translation(xi - x0, yi - y0, 0.0) * turn * s.placement,
+            score: s.score,
+        }
+    }
+
+    /// Whether object `k` is the target held in the hand at the start (observed there, not on
+    /// the table).
+    fn starts_in_hand(&self, k: usize) -> bool {
+        k == self.problem.target && matches!(self.problem.start, Start::InHand { .. })
+    }
+
+    /// The turned rests of object `k` on table patch `i`, at most `turned_rests_per_support`:
+    /// each accepted rest of [`Planner::scored_rests`] put down at the patch centre, every rest
+    /// at one heading before any at the next (90° apart, patch `i` starting at `i` × 90°), so
+    /// that every face makes the cut before a second heading and the patches differ in heading.
+    fn turned_rests(&self, k: usize, i: usize, query: &PlacementQuery) -> Result<Vec<ScoredPlacement>, PlanError> {
+        if self.settings.turned_rests_per_support == 0 {
+            return Ok(Vec::new());
+        }
+        let rests = self.scored_rests(k, query)?;
+        let [cx, cy] = self.settings.table_regions[i];
+        let out = (0..4)
+            .flat_map(|j| rests.iter().map(move |r| ((i + j) % 4, r)))
+            .take(self.settings.turned_rests_per_support)
+            .map(|(quarter, r)| ScoredPlacement {
+                placement: r.at(cx, cy, self.problem.table_height, quarter as u8),
+                score: r.score,
+            })
+            .collect();
+        Ok(out)
+    }
+
+    /// The turned rests of object `k` that the placer scores above `threshold`, best first,
+    /// computed once per object: on a flat table a rest's score does not depend on where it is
+    /// put (the classifier sees both clouds centred) nor, for the classifier, much on its
+    /// heading, so one scoring at heading 0 serves every patch and heading. `query`: a table
+    /// query of `k` (its clouds are what is scored). Empty when the placer cannot score a pose it
+    /// did not propose.
+    fn scored_rests(&self, k: usize, query: &PlacementQuery) -> Result<Vec<TurnedRest>, PlanError> {
+        if let Some(r) = self.turned.borrow().get(&k) {
+            return Ok(r.clone());
+        }
+        let table = self.problem.table_height;
+        let mut points: Vec<Point3<f64>> = query.object.points.iter().map(|p| p.cast::<f64>()).collect();
+        // An object resting on the table has its unseen underside on the table: the points'
+        // shadows there complete its hull (a held object has no such floor).
+        if !self.starts_in_hand(k) {
+            let shadows: Vec<Point3<f64>> = points.iter().map(|p| Point3::new(p.x, p.y, table)).collect();
+            points.extend(shadows);
+        }
+        let min_turn = self.settings.min_rest_turn_deg.to_radians();
+        let mut candidates: Vec<TurnedRest> = match rests::hull_centroid(&points) {
+            Some(com) => rests::hull_rests(&points, &com, &rests::RestSettings::default())
+                .into_iter()
+                .filter(|rest| rest.normal.angle(&-nalgebra::Vector3::z()) >= min_turn)
+                .map(|rest| TurnedRest {
+                    rotation: rest.rotation,
+                    com,
+                    lowest: points
+                        .iter()
+                        .map(|p| (rest.rotation * (p - com)).z)
+                        .fold(f64::INFINITY, f64::min),
+                    score: 0.0,
+                })
+                .collect(),
+            None => Vec::new(),
+        };
+        if !candidates.is_empty() {
+            let [cx, cy] = query_centre(&query.support);
+            let poses: Vec<Pose> = candidates.iter().map(|r| r.at(cx, cy, table, 0)).collect();
+            let object = &self.problem.objects[k];
+            match self.placer.score(query, &poses) {
+                Some(scores) => {
+                    let scores = scores.map_err(|source| PlanError::Placement {
+                        object: object.id.clone(),
+                        support: "table".into(),
+                        source: Box::new(source),
+                    })?;
+                    for (r, s) in candidates.iter_mut().zip(scores) {
+                        r.score = s;
+                    }
+                }
+                None => candidates.clear(),
+            }
+            tracing::debug!(
+                object = %object.id,
+                scores = ?candidates.iter().map(|r| (r.score * 100.0).round() / 100.0).collect::<Vec<_>>(),
+                "turned rests"
+            );
+        }
+        candidates.retain(|r| r.score > self.settings.threshold);
+        candidates.sort_by(|a, b| b.score.total_cmp(&a.score));
+        self.turned.borrow_mut().insert(k, candidates.clone());
+        Ok(candidates)
     }
 
     /// `pose` of object `k`, raised so that no point of its cloud lies below the table. The

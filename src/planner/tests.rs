@@ -100,6 +100,22 @@ fn top_pinch() -> Grasp {
     }
 }
 
+/// The held box of [`held_box`] and a task whose target grasp approaches along the box's +z:
+/// from below while it stands as observed.
+fn held_box_to_grasp_from_below() -> (Observation, Task) {
+    let (observation, g0) = held_box();
+    let from_below = Grasp {
+        approach: Vector3::z(),
+        ..top_pinch()
+    };
+    let task = Task {
+        target: "box".into(),
+        target_grasp: from_below,
+        start: Start::InHand { grasp: g0 },
+    };
+    (observation, task)
+}
+
 fn settings() -> PlannerSettings {
     PlannerSettings {
         proposals: 24,
@@ -149,17 +165,8 @@ fn a_box_held_from_above_is_put_down_once_and_regrasped() {
 
 #[test]
 fn a_grasp_from_below_needs_the_box_turned_over_and_a_step_limit_says_why_not() {
-    let (observation, g0) = held_box();
-    // Approaching along the box's +z: from below while it stands as observed.
-    let from_below = Grasp {
-        approach: Vector3::z(),
-        ..top_pinch()
-    };
-    let task = Task {
-        target: "box".into(),
-        target_grasp: from_below,
-        start: Start::InHand { grasp: g0 },
-    };
+    let (observation, task) = held_box_to_grasp_from_below();
+    let from_below = task.target_grasp;
     let context = GraspContext::default_2f85();
     let limited = PlannerSettings {
         max_steps: 1,
@@ -211,6 +218,112 @@ fn a_grasp_from_below_needs_the_box_turned_over_and_a_step_limit_says_why_not() 
     // Depth-first also finds a plan, never a shorter one.
     let (dfs, _) = plan::plan(&planner, SearchKind::DepthFirst).unwrap();
     assert!(dfs.unwrap().steps.len() >= 3);
+}
+
+/// Places the object as it was observed, only moved over the support (the face up that it
+/// sees up, as the proposal network does), and scores any placement 0.9: a learned placer
+/// without the network's cost.
+struct UprightPlacer;
+
+impl Placer for UprightPlacer {
+    fn name(&self) -> &'static str {
+        "upright"
+    }
+
+    fn place(&self, query: &PlacementQuery, n: usize, rng: &mut Rng) -> Result<Vec<ScoredPlacement>, PlacementError> {
+        let upright = FaceDownPlacer.place(query, 4, rng)?;
+        Ok(upright.into_iter().take(n).collect())
+    }
+
+    fn score(&self, _query: &PlacementQuery, placements: &[Pose]) -> Option<Result<Vec<f64>, PlacementError>> {
+        Some(Ok(vec![0.9; placements.len()]))
+    }
+}
+
+#[test]
+fn turned_rests_let_a_placer_that_keeps_the_face_up_turn_the_box_over() {
+    let (observation, task) = held_box_to_grasp_from_below();
+    let context = GraspContext::default_2f85();
+    let plan_with = |turned: usize| {
+        let settings = PlannerSettings {
+            turned_rests_per_support: turned,
+            ..settings()
+        };
+        let problem = Problem::new(&observation, &task, context.max_width()).unwrap();
+        let planner = Planner::new(problem, settings, &UprightPlacer, &context).unwrap();
+        plan::plan(&planner, SearchKind::BestFirst).unwrap()
+    };
+    // Upright placements only: the box never turns, the grasp from below is never valid.
+    let (plan, stats) = plan_with(0);
+    assert!(
+        matches!(plan, Err(NoPlan::TargetGraspUnreachable { .. })),
+        "{plan:?}; {stats:?}"
+    );
+    assert_eq!(stats.counters.turned_rests_kept, 0);
+    // With the hull's faces as candidates the box is turned a quarter at a time.
+    let (plan, stats) = plan_with(PlannerSettings::default().turned_rests_per_support);
+    let plan = plan.unwrap_or_else(|e| panic!("{e}; {stats:?}"));
+    assert!(stats.counters.turned_rests_kept > 0);
+    let table = CollisionScene::default();
+    for (i, step) in plan.steps.iter().enumerate() {
+        assert!(
+            check_grasp(&step.grasp, &step.to, &table, &context, None).is_ok(),
+            "step {i} place"
+        );
+        // A turned rest stands on the table (the box's lowest corner at z = 0).
+        let lowest = box_cloud([0.02, 0.03, 0.05], 0.005)
+            .points
+            .iter()
+            .map(|p| (step.to * p.cast::<f64>()).z)
+            .fold(f64::INFINITY, f64::min);
+        assert!(lowest.abs() < 0.004, "step {i} rests at {lowest} m");
+    }
+    let last = plan.steps.last().map(|s| s.to).unwrap();
+    assert!(
+        (last.rotation * Vector3::z()).z < -0.99,
+        "upside down at the end: {last:?}"
+    );
+}
+
+#[test]
+fn one_table_query_serves_every_patch() {
+    let (observation, g0) = held_box();
+    let task = Task {
+        target: "box".into(),
+        target_grasp: top_pinch(),
+        start: Start::InHand { grasp: g0 },
+    };
+    let context = GraspContext::default_2f85();
+    let placed = |share: bool| {
+        let settings = PlannerSettings {
+            share_table_queries: share,
+            ..settings()
+        };
+        let problem = Problem::new(&observation, &task, context.max_width()).unwrap();
+        let planner = Planner::new(problem, settings, &FaceDownPlacer, &context).unwrap();
+        let start = planner.start();
+        let poses: Vec<Vec<Pose>> = (0..3)
+            .map(|i| {
+                let placements = planner.placements(&start, 0, Support::Table(i)).unwrap();
+                placements.iter().map(|(id, _)| planner.pose(0, *id)).collect()
+            })
+            .collect();
+        let queries = planner.counters.borrow().placement_queries;
+        (poses, queries)
+    };
+    assert_eq!(placed(false).1, 3, "one query per patch");
+    let (poses, queries) = placed(true);
+    assert_eq!(queries, 1, "one query for the three patches");
+    // Patch 2 (centred at y = −0.18) holds patch 0's placements turned half a turn about the
+    // box's vertical (its centroid is its frame's origin, to the f32 cloud's precision) and
+    // moved 18 cm.
+    let half = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), std::f64::consts::PI);
+    assert_eq!(poses[2].len(), poses[0].len());
+    for (a, b) in poses[0].iter().zip(&poses[2]) {
+        let shift = b.translation.vector - a.translation.vector;
+        assert!((shift - Vector3::new(0.0, -0.18, 0.0)).norm() < 1e-6, "{shift}");
+        assert!((half * a.rotation).angle_to(&b.rotation) < 1e-9);
+    }
 }
 
 #[test]

@@ -1,0 +1,17 @@
+//! The planner's placement options shared by `regrasp plan` and `regrasp eval plan`.
+
+use regrasp::planner::PlannerSettings;
+
+/// How the planner's table queries are built (see `docs/planner.md`).
+#[derive(clap::Args, Debug, Clone)]
+pub struct PlacementFlags {
+    /// Turned rests (hull faces scored by the classifier) added to each table query (0: none).
+    #[arg(long, default_value_t = PlannerSettings::default().turned_rests_per_support)]
+    pub turned_rests: usize,
+    /// Query every table patch with its own proposals instead of one query moved to each patch.
+    #[arg(long)]
+    pub query_every_patch: bool,
+    /// Grasps synthesised where a resting object was observed, merged into its grasps (0: none).
+    #[arg(long, default_value_t = PlannerSettings::default().start_grasps_per_object)]
+    pub start_grasps: usize,
+}
