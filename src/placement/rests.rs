@@ -69,7 +69,7 @@ pub fn hull_rests(points: &[Point3<f64>], com: &Point3<f64>, settings: &RestSett
         return Vec::new();
     };
     let cos_merge = settings.merge_deg.to_radians().cos();
-    // Faces: (area-weighted normal sum, total area), largest triangles seeding first.
+    // Triangles as (unit normal, area), largest first: the large ones seed the faces.
     let mut tris: Vec<(Vector3<f64>, f64)> = triangles
         .iter()
         .filter_map(|t| {
@@ -80,19 +80,17 @@ pub fn hull_rests(points: &[Point3<f64>], com: &Point3<f64>, settings: &RestSett
         })
         .collect();
     tris.sort_by(|x, y| y.1.total_cmp(&x.1));
-    let mut faces: Vec<(Vector3<f64>, f64)> = Vec::new();
+    // Faces as area-weighted normal sums.
+    let mut faces: Vec<Vector3<f64>> = Vec::new();
     for (n, area) in tris {
-        match faces.iter_mut().find(|(sum, _)| sum.normalize().dot(&n) >= cos_merge) {
-            Some(face) => {
-                face.0 += n * area;
-                face.1 += area;
-            }
-            None => faces.push((n * area, area)),
+        match faces.iter_mut().find(|sum| sum.normalize().dot(&n) >= cos_merge) {
+            Some(sum) => *sum += n * area,
+            None => faces.push(n * area),
         }
     }
     let mut rests: Vec<Rest> = faces
         .iter()
-        .filter_map(|(sum, _)| rest_on(&vertices, com, &sum.normalize(), settings))
+        .filter_map(|sum| rest_on(&vertices, com, &sum.normalize(), settings))
         .filter(|r| r.margin >= settings.min_margin)
         .collect();
     rests.sort_by(|a, b| b.tip_angle().total_cmp(&a.tip_angle()));
