@@ -5,6 +5,7 @@
 //! (`regrasp::eval`), the methods (`regrasp::placement`). **Main types:** `EvalArgs`.
 
 use super::bad_input;
+use super::learned_flags::LearnedFlags;
 use anyhow::Context as _;
 use regrasp::eval::data::Dataset;
 use regrasp::eval::report::{ReportContext, write_reports};
@@ -69,6 +70,13 @@ struct PlacementArgs {
     /// Also evaluate the table items (reported per category, not in the means).
     #[arg(long)]
     include_table: bool,
+    /// The learned method's overlap check and pool.
+    #[command(flatten)]
+    learned: LearnedFlags,
+    /// Only the items the training held out for validation (index % 10 == 9): tuning on the
+    /// train split without the classifier's own training items.
+    #[arg(long)]
+    validation_slice: bool,
     /// Models folder (placement-*.onnx, manifest.json, jiang-svm.json); default: $REGRASP_MODELS
     /// or the crate's models/.
     #[arg(long)]
@@ -134,6 +142,7 @@ fn run_placement(args: PlacementArgs) -> anyhow::Result<()> {
         seed: args.seed,
         pairs: args.pairs,
         include_table: args.include_table,
+        validation_slice: args.validation_slice,
         jobs: args.jobs,
         judge,
         ..EvalOptions::default()
@@ -177,9 +186,16 @@ fn run_placement(args: PlacementArgs) -> anyhow::Result<()> {
                 )
                 .with_context(|| format!("method learned, models {}", dir.display()))
                 .map_err(bad_input)?;
+                let placer = args
+                    .learned
+                    .apply(placer)
+                    .with_context(|| "method learned".to_string())
+                    .map_err(bad_input)?;
+                let oversampling = placer.oversampling();
+                let overlap = placer.overlap().copied();
                 (
                     Box::new(placer),
-                    serde_json::json!({"models": dir.display().to_string(), "backend": format!("{:?}", args.backend), "cem": format!("{cem:?}")}),
+                    serde_json::json!({"models": dir.display().to_string(), "backend": format!("{:?}", args.backend), "cem": format!("{cem:?}"), "overlap": overlap, "oversampling": oversampling}),
                 )
             }
         };

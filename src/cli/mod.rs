@@ -10,6 +10,7 @@ mod eval;
 mod eval_plan;
 mod grasps;
 mod judge;
+mod learned_flags;
 mod motion;
 mod observed;
 mod place;

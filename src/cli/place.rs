@@ -8,6 +8,7 @@
 //! **Main types:** [`PlaceArgs`], [`Method`]; function [`run`].
 
 use super::bad_input;
+use super::learned_flags::LearnedFlags;
 use anyhow::Context as _;
 use regrasp::geometry::{Frame, PointCloud, Pose, pose_from_row_major, pose_to_row_major};
 use regrasp::placement::baselines::{HeuristicPlacer, RandomPlacer};
@@ -72,6 +73,9 @@ pub struct PlaceArgs {
     /// CEM candidates per proposal and generation.
     #[arg(long, default_value_t = CemSettings::default().population)]
     cem_population: usize,
+    /// The learned method's overlap check and pool.
+    #[command(flatten)]
+    learned: LearnedFlags,
     /// The Jiang SVM model file of `jiang` and `heuristic`; default `<models>/jiang-svm.json`.
     #[arg(long)]
     jiang_model: Option<PathBuf>,
@@ -171,7 +175,7 @@ fn placer(args: &PlaceArgs) -> anyhow::Result<Box<dyn Placer>> {
                 PlacementError::Model(_) | PlacementError::BadSetting { .. } => bad_input(e),
                 other => other.into(),
             })?;
-            Box::new(placer)
+            Box::new(args.learned.apply(placer).map_err(bad_input)?)
         }
     })
 }

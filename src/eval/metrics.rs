@@ -3,8 +3,8 @@
 //!
 //! **Owns:** the definitions of the numbers in an evaluation report. **Must not touch:** placing,
 //! judging, files (it takes judged placements and returns numbers).
-//! **Main types:** [`DistinctThresholds`], [`Judged`], [`PairOutcome`], [`CategorySummary`],
-//! [`MethodSummary`].
+//! **Main types:** [`DistinctThresholds`], [`Judged`], [`Failure`], [`Failures`],
+//! [`PairOutcome`], [`CategorySummary`], [`MethodSummary`].
 
 use crate::geometry::{Pose, pose_delta};
 use std::collections::BTreeMap;
@@ -58,10 +58,98 @@ pub struct Judged {
     /// For accepted placements: the judge's verdict (stable) and where the object came to rest
     /// (object in support frame); `None` when not accepted (never judged).
     pub verdict: Option<(bool, Pose)>,
+    /// For accepted placements the judge found unstable: why.
+    pub failure: Option<Failure>,
+}
+
+/// Why the judge found an accepted placement unstable, coarser than [`crate::sim::Reason`]: what
+/// a report tallies to say where a method's errors come from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Failure {
+    /// The pose intersects the support or the table.
+    Penetration,
+    /// The object slid, fell or rolled farther than the drift limit.
+    ObjectMoved,
+    /// The object tipped beyond the rotation limit.
+    ObjectRotated,
+    /// The placement pushed the support (translation or rotation beyond its limit).
+    SupportMoved,
+    /// The horizon ended with the bodies still moving.
+    NotSettled,
+    /// The method returned a non-finite pose.
+    NonFinite,
+}
+
+impl Failure {
+    /// The failure of an unstable ending; `None` for the stable ones.
+    pub fn of(reason: &crate::sim::Reason) -> Option<Failure> {
+        use crate::sim::Reason;
+        match reason {
+            Reason::Settled | Reason::Rocking => None,
+            Reason::Penetration { .. } => Some(Failure::Penetration),
+            Reason::ObjectMoved { .. } => Some(Failure::ObjectMoved),
+            Reason::ObjectRotated { .. } => Some(Failure::ObjectRotated),
+            Reason::SupportMoved { .. } | Reason::SupportRotated { .. } => Some(Failure::SupportMoved),
+            Reason::NotSettled => Some(Failure::NotSettled),
+        }
+    }
+}
+
+/// Unstable accepted placements counted by [`Failure`].
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
+pub struct Failures {
+    /// [`Failure::Penetration`].
+    pub penetration: usize,
+    /// [`Failure::ObjectMoved`].
+    pub object_moved: usize,
+    /// [`Failure::ObjectRotated`].
+    pub object_rotated: usize,
+    /// [`Failure::SupportMoved`].
+    pub support_moved: usize,
+    /// [`Failure::NotSettled`].
+    pub not_settled: usize,
+    /// [`Failure::NonFinite`].
+    pub non_finite: usize,
+}
+
+impl Failures {
+    /// Counts one more failure.
+    pub fn add(&mut self, failure: Failure) {
+        *match failure {
+            Failure::Penetration => &mut self.penetration,
+            Failure::ObjectMoved => &mut self.object_moved,
+            Failure::ObjectRotated => &mut self.object_rotated,
+            Failure::SupportMoved => &mut self.support_moved,
+            Failure::NotSettled => &mut self.not_settled,
+            Failure::NonFinite => &mut self.non_finite,
+        } += 1;
+    }
+
+    /// The sum of two tallies.
+    pub fn merged(self, other: Failures) -> Failures {
+        Failures {
+            penetration: self.penetration + other.penetration,
+            object_moved: self.object_moved + other.object_moved,
+            object_rotated: self.object_rotated + other.object_rotated,
+            support_moved: self.support_moved + other.support_moved,
+            not_settled: self.not_settled + other.not_settled,
+            non_finite: self.non_finite + other.non_finite,
+        }
+    }
+
+    /// Failures in all.
+    pub fn total(&self) -> usize {
+        self.penetration
+            + self.object_moved
+            + self.object_rotated
+            + self.support_moved
+            + self.not_settled
+            + self.non_finite
+    }
 }
 
 /// The numbers of one (method, pair, round).
-#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
 pub struct PairOutcome {
     /// Placements the method returned.
     pub proposed: usize,
@@ -73,6 +161,8 @@ pub struct PairOutcome {
     pub diversity: usize,
     /// Distinct stable accepted placements, by the poses they settled in (§13 item 8).
     pub diversity_settled: usize,
+    /// Why the unstable accepted placements failed (`accepted - stable` in all).
+    pub failures: Failures,
 }
 
 impl PairOutcome {
@@ -84,12 +174,17 @@ impl PairOutcome {
             .collect();
         let predicted: Vec<Pose> = stable.iter().map(|j| j.object_in_support).collect();
         let settled: Vec<Pose> = stable.iter().filter_map(|j| j.verdict.map(|(_, p)| p)).collect();
+        let mut failures = Failures::default();
+        for f in judged.iter().filter(|j| j.accepted).filter_map(|j| j.failure) {
+            failures.add(f);
+        }
         PairOutcome {
             proposed: judged.len(),
             accepted: judged.iter().filter(|j| j.accepted).count(),
             stable: stable.len(),
             diversity: count_distinct(&predicted, thresholds),
             diversity_settled: count_distinct(&settled, thresholds),
+            failures,
         }
     }
 
@@ -138,6 +233,8 @@ pub struct CategorySummary {
     pub accepted: usize,
     /// Stable accepted placements in all.
     pub stable: usize,
+    /// Why the unstable accepted placements failed, in all.
+    pub failures: Failures,
 }
 
 impl CategorySummary {
@@ -164,6 +261,7 @@ impl CategorySummary {
             diversity_settled: mean_std(&settled).map_or(0.0, |s| s.0),
             accepted: outcomes.iter().map(|o| o.accepted).sum(),
             stable: outcomes.iter().map(|o| o.stable).sum(),
+            failures: outcomes.iter().fold(Failures::default(), |a, o| a.merged(o.failures)),
         }
     }
 }
@@ -249,6 +347,7 @@ mod tests {
             accepted,
             object_in_support: at(x, 0.0),
             verdict: accepted.then(|| (stable, at(settled_x, 0.0))),
+            failure: (accepted && !stable).then_some(Failure::ObjectMoved),
         }
     }
 
@@ -265,6 +364,7 @@ mod tests {
         assert_eq!((o.proposed, o.accepted, o.stable), (4, 3, 2));
         assert_eq!((o.diversity, o.diversity_settled), (2, 1));
         assert!((o.accuracy().unwrap() - 2.0 / 3.0).abs() < 1e-12);
+        assert_eq!((o.failures.object_moved, o.failures.total()), (1, 1));
         let empty = PairOutcome::of(&[judged(false, false, 0.0, 0.0)], &t);
         assert_eq!(empty.accuracy(), None);
         assert!(!empty.covered());
@@ -277,6 +377,10 @@ mod tests {
             stable,
             diversity,
             diversity_settled: diversity,
+            failures: Failures {
+                not_settled: accepted - stable,
+                ..Failures::default()
+            },
         }
     }
 
@@ -289,6 +393,7 @@ mod tests {
         assert!((c.accuracy_std.unwrap() - 0.25).abs() < 1e-12);
         assert!((c.diversity - 0.75).abs() < 1e-12); // (2 + 0 + 1 + 0) / 4
         assert_eq!((c.accepted, c.stable), (6, 4));
+        assert_eq!(c.failures.not_settled, 2);
         let none = CategorySummary::of(&[outcome(0, 0, 0)]);
         assert_eq!(none.accuracy, None);
         assert_eq!(none.coverage, 0.0);

@@ -8,7 +8,7 @@
 
 use super::EvalError;
 use super::data::{Dataset, DatasetEntry, ItemClouds};
-use super::metrics::{CategorySummary, DistinctThresholds, Judged, MethodSummary, PairOutcome, mean_std};
+use super::metrics::{CategorySummary, DistinctThresholds, Failure, Judged, MethodSummary, PairOutcome, mean_std};
 use crate::placement::{PlacementQuery, Placer};
 use crate::seed;
 use crate::shapes::{Category, Shape, Split};
@@ -32,6 +32,8 @@ pub struct EvalOptions {
     pub pairs: Option<usize>,
     /// Also evaluate the table items (object or support on the bare table).
     pub include_table: bool,
+    /// Only the items of the training's validation slice ([`is_validation_item`]).
+    pub validation_slice: bool,
     /// Worker threads for placing and judging (≥ 1); results do not depend on it.
     pub jobs: usize,
     /// The views concatenated into each query cloud (the paper: 0 and 1).
@@ -51,6 +53,7 @@ impl Default for EvalOptions {
             seed: 0,
             pairs: None,
             include_table: false,
+            validation_slice: false,
             jobs: 1,
             views: vec![0, 1],
             judge: JudgeSettings::default(),
@@ -168,12 +171,20 @@ pub fn shape_by_name(name: &str) -> Result<Option<Shape>, EvalError> {
         })
 }
 
-/// The items an evaluation covers: pairs (and table items if asked), the first `pairs` of them.
+/// Whether a train-split item is in the slice `tools/train` holds out for validation
+/// (`data.py`'s `is_validation`): index % 10 == 9.
+pub fn is_validation_item(index: usize) -> bool {
+    index % 10 == 9
+}
+
+/// The items an evaluation covers: pairs (and table items if asked), of the validation slice if
+/// asked, the first `pairs` of them.
 pub fn select_items(dataset: &Dataset, options: &EvalOptions) -> Result<Vec<DatasetEntry>, EvalError> {
     let mut items: Vec<DatasetEntry> = dataset
         .items
         .iter()
         .filter(|e| e.is_pair() || options.include_table)
+        .filter(|e| !options.validation_slice || is_validation_item(e.index))
         .cloned()
         .collect();
     if let Some(n) = options.pairs {
@@ -183,9 +194,10 @@ pub fn select_items(dataset: &Dataset, options: &EvalOptions) -> Result<Vec<Data
         return Err(EvalError::NoItems {
             path: dataset.root.clone(),
             what: format!(
-                "{} items in the manifest, include_table = {}, pairs = {:?}",
+                "{} items in the manifest, include_table = {}, validation_slice = {}, pairs = {:?}",
                 dataset.items.len(),
                 options.include_table,
+                options.validation_slice,
                 options.pairs
             ),
         });
@@ -335,9 +347,11 @@ fn run_unit(
                 &object_in_support,
                 &Trial::nominal(),
             ) {
-                Ok(v) => Some((v.stable, v.settled_object_in_support)),
+                Ok(v) => Some((v.stable, v.settled_object_in_support, Failure::of(&v.reason))),
                 // A non-finite placement is the method's fault: accepted and not stable.
-                Err(crate::sim::judge::JudgeError::NonFinitePose) => Some((false, object_in_support)),
+                Err(crate::sim::judge::JudgeError::NonFinitePose) => {
+                    Some((false, object_in_support, Some(Failure::NonFinite)))
+                }
                 Err(source) => {
                     return Err(EvalError::Judge {
                         item: item.entry.name.clone(),
@@ -354,7 +368,8 @@ fn run_unit(
             score: p.score,
             accepted,
             object_in_support,
-            verdict,
+            verdict: verdict.map(|(stable, settled, _)| (stable, settled)),
+            failure: verdict.and_then(|(_, _, failure)| failure),
         });
     }
     let outcome = PairOutcome::of(&judged, &options.distinct);

@@ -58,6 +58,7 @@ pub fn report_json(results: &EvalResults, options: &EvalOptions, ctx: &ReportCon
             "seed": options.seed,
             "pairs": options.pairs,
             "include_table": options.include_table,
+            "validation_slice": options.validation_slice,
             "views": options.views,
             "diversity_translation_m": options.distinct.translation,
             "diversity_rotation_deg": options.distinct.rotation.to_degrees(),
@@ -156,6 +157,27 @@ pub fn report_markdown(results: &EvalResults, options: &EvalOptions, ctx: &Repor
     s.push_str(&table(
         "Coverage per category (entries with ≥ 1 accepted pose)",
         &|c| format!("{:.3} ({}/{})", c.coverage, c.covered, c.entries),
+    ));
+    s.push_str(&table(
+        "Why accepted poses failed, per category (penetration / moved / tipped / support moved / not settled, of accepted)",
+        &|c| {
+            let f = &c.failures;
+            let share = |n: usize| {
+                if c.accepted == 0 {
+                    "–".to_string()
+                } else {
+                    format!("{:.2}", n as f64 / c.accepted as f64)
+                }
+            };
+            format!(
+                "{} / {} / {} / {} / {}",
+                share(f.penetration + f.non_finite),
+                share(f.object_moved),
+                share(f.object_rotated),
+                share(f.support_moved),
+                share(f.not_settled)
+            )
+        },
     ));
     s.push_str(
         "\nTable categories (`table-*`), when evaluated, are listed but not in the means. An entry is \

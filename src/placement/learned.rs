@@ -10,6 +10,7 @@
 use super::baselines::check_query;
 use super::cem::{CemSettings, refine};
 use super::models::{CLASSIFIER_ROWS, ModelError, ModelSettings, PlacementModels, sigmoid};
+use super::overlap::{OverlapSettings, SupportSurface};
 use super::preprocess::{POINTS_PER_CLOUD, PreparedCloud, centred_from_world, vector_to_pose, world_from_centred};
 use super::{PlacementError, PlacementQuery, Placer, ScoredPlacement};
 use crate::geometry::Pose;
@@ -42,18 +43,101 @@ pub struct QueryTimings {
 /// The learned method (name `learned`): `n` proposals from the proposal network (noise row 0 is
 /// zero, the others N(0, I) from the caller's rng), each refined by CEM with the classifier's
 /// stable probability as value; returns one world-frame placement per proposal, in proposal order,
-/// scored by `sigmoid(stable_logit)` of the returned placement.
+/// scored by `sigmoid(stable_logit)` of the returned placement. With the overlap check on (the
+/// default), every value and score is multiplied by the [`SupportSurface::score_factor`] of the
+/// candidate: a placement that cuts through the support's cloud scores 0 whatever the
+/// classifier says. With [`Oversampling`] beyond (1, 1), a larger pool of proposals is scored
+/// first and the `n` refined are chosen from it, distinct first.
 #[derive(Debug)]
 pub struct LearnedPlacer {
     models: PlacementModels,
     cem: CemSettings,
+    overlap: Option<OverlapSettings>,
+    oversampling: Oversampling,
+}
+
+/// Test-time oversampling for diverse placements: a pool of `proposals × turns` candidates per
+/// placement asked, scored once, from which the `n` placements returned are chosen distinct
+/// first (see [`select_diverse`]) and then refined by CEM. The default (1, 1) is the paper's
+/// method: the `n` proposals as they come.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Oversampling {
+    /// Proposals drawn per placement asked (≥ 1).
+    pub proposals: usize,
+    /// Copies of each proposal turned about the support's vertical centre line, evenly over a
+    /// full turn, the proposal itself included (≥ 1): a tool leaning in a mug or lying in a
+    /// box rests as well a quarter turn round.
+    pub turns: usize,
+}
+
+impl Default for Oversampling {
+    fn default() -> Self {
+        Oversampling { proposals: 1, turns: 1 }
+    }
+}
+
+impl Oversampling {
+    /// The pool `regrasp place` and `regrasp eval placement` use by default: 2 proposals, each
+    /// in 4 turns, per placement asked. Chosen on the train split (`docs/placement.md`): it
+    /// nearly doubles the distinct stable placements for about 2.6 times the classifier calls.
+    pub const DIVERSE: Oversampling = Oversampling { proposals: 2, turns: 4 };
+
+    /// Candidates pooled per placement asked.
+    pub fn factor(&self) -> usize {
+        self.proposals * self.turns
+    }
+
+    /// Checks both counts; the error names the first out of range.
+    pub fn validate(&self) -> Result<(), PlacementError> {
+        for (field, v) in [
+            ("oversampling.proposals", self.proposals),
+            ("oversampling.turns", self.turns),
+        ] {
+            if !(1..=64).contains(&v) {
+                return Err(PlacementError::BadSetting {
+                    field,
+                    value: v as f64,
+                    expected: "1 ..= 64",
+                });
+            }
+        }
+        Ok(())
+    }
 }
 
 impl LearnedPlacer {
     /// A placer over loaded models; fails when `cem` is out of range.
     pub fn new(models: PlacementModels, cem: CemSettings) -> Result<LearnedPlacer, PlacementError> {
         cem.validate()?;
-        Ok(LearnedPlacer { models, cem })
+        Ok(LearnedPlacer {
+            models,
+            cem,
+            overlap: Some(OverlapSettings::default()),
+            oversampling: Oversampling::default(),
+        })
+    }
+
+    /// The same placer with `oversampling`; fails when it is out of range.
+    pub fn with_oversampling(self, oversampling: Oversampling) -> Result<LearnedPlacer, PlacementError> {
+        oversampling.validate()?;
+        Ok(LearnedPlacer { oversampling, ..self })
+    }
+
+    /// The oversampling in use.
+    pub fn oversampling(&self) -> Oversampling {
+        self.oversampling
+    }
+
+    /// The same placer with the overlap check set (`None`: the classifier's score alone, the
+    /// paper's method).
+    pub fn with_overlap(self, overlap: Option<OverlapSettings>) -> LearnedPlacer {
+        LearnedPlacer { overlap, ..self }
+    }
+
+    /// The overlap check in use.
+    pub fn overlap(&self) -> Option<&OverlapSettings> {
+        self.overlap.as_ref()
     }
 
     /// Loads the models of `dir` (see [`super::models::model_dir`]) and builds the placer.
@@ -88,7 +172,8 @@ impl LearnedPlacer {
         if n == 0 {
             return Ok((Vec::new(), timings));
         }
-        let noise: Vec<[f32; 3]> = (0..n)
+        let pool = n * self.oversampling.proposals;
+        let noise: Vec<[f32; 3]> = (0..pool)
             .map(|i| {
                 if i == 0 {
                     [0.0; 3]
@@ -104,13 +189,26 @@ impl LearnedPlacer {
         let t = Instant::now();
         let vectors = self.models.proposal.propose(&object, &support, &noise)?;
         timings.proposal = t.elapsed();
-        let proposals: Vec<Pose> = vectors.iter().map(|v| vector_to_pose(&v.map(f64::from))).collect();
+        let mut proposals: Vec<Pose> = vectors.iter().map(|v| vector_to_pose(&v.map(f64::from))).collect();
+        let turns = self.oversampling.turns;
+        if turns > 1 {
+            proposals = proposals
+                .iter()
+                .flat_map(|p| {
+                    (0..turns).map(move |k| {
+                        let angle = std::f64::consts::TAU * k as f64 / turns as f64;
+                        nalgebra::UnitQuaternion::from_axis_angle(&nalgebra::Vector3::z_axis(), angle) * *p
+                    })
+                })
+                .collect();
+        }
         let support_rows: Vec<[f32; 4]> = support.centred.iter().map(|p| [p[0], p[1], p[2], 0.0]).collect();
+        let check = self.overlap_check(&object, &support);
         let mut inputs_time = Duration::ZERO;
         let mut classifier_time = Duration::ZERO;
         let mut grouping_time = Duration::ZERO;
         let mut evaluations = 0;
-        let refined = refine(&proposals, &self.cem, rng, |candidates: &[Pose]| {
+        let mut value = |candidates: &[Pose]| {
             let t = Instant::now();
             let points = classifier_input(&object, &support_rows, candidates);
             inputs_time += t.elapsed();
@@ -119,8 +217,13 @@ impl LearnedPlacer {
             classifier_time += t.elapsed();
             grouping_time += grouping;
             evaluations += candidates.len();
-            Ok::<_, PlacementError>(logits.into_iter().map(sigmoid).collect())
-        })?;
+            Ok::<_, PlacementError>(overlap_scored(check.as_ref(), candidates, logits))
+        };
+        if proposals.len() > n {
+            let scores = value(&proposals)?;
+            proposals = select_diverse(&proposals, &scores, n, &DIVERSE);
+        }
+        let refined = refine(&proposals, &self.cem, rng, value)?;
         let out = refined
             .into_iter()
             .map(|r| ScoredPlacement {
@@ -165,14 +268,85 @@ impl LearnedPlacer {
     ) -> Result<Vec<f64>, ModelError> {
         let support_rows: Vec<[f32; 4]> = support.centred.iter().map(|p| [p[0], p[1], p[2], 0.0]).collect();
         let points = classifier_input(object, &support_rows, placements_centred);
-        Ok(self
-            .models
-            .classifier
-            .stable_logits(&points)?
-            .into_iter()
-            .map(sigmoid)
-            .collect())
+        let logits = self.models.classifier.stable_logits(&points)?;
+        Ok(overlap_scored(
+            self.overlap_check(object, support).as_ref(),
+            placements_centred,
+            logits,
+        ))
     }
+
+    fn overlap_check(&self, object: &PreparedCloud, support: &PreparedCloud) -> Option<OverlapCheck> {
+        let settings = self.overlap?;
+        let points =
+            |c: &PreparedCloud| -> Vec<nalgebra::Point3<f32>> { c.centred.iter().map(|p| (*p).into()).collect() };
+        Some(OverlapCheck {
+            surface: SupportSurface::new(&points(support), settings)?,
+            object: points(object),
+        })
+    }
+}
+
+/// One query's overlap test: the support's surface and the object cloud, both centred as the
+/// classifier's inputs.
+struct OverlapCheck {
+    surface: SupportSurface,
+    object: Vec<nalgebra::Point3<f32>>,
+}
+
+/// Poses this close in both translation and rotation count as one placement for
+/// [`select_diverse`]: the paper's diversity thresholds (τ1 = 0.03 m, τ2 = 30°).
+const DIVERSE: (f64, f64) = (0.03, 0.5235987755982988);
+
+/// `n` of the scored `poses`: walking them by decreasing score, first each pose farther than
+/// `distinct` (m, rad) from every one chosen, then the best of the rest; in the order chosen.
+pub fn select_diverse(poses: &[Pose], scores: &[f64], n: usize, distinct: &(f64, f64)) -> Vec<Pose> {
+    let mut order: Vec<usize> = (0..poses.len().min(scores.len())).collect();
+    order.sort_by(|&a, &b| scores[b].total_cmp(&scores[a]));
+    let mut chosen: Vec<usize> = Vec::with_capacity(n);
+    let mut taken = vec![false; poses.len()];
+    for &i in &order {
+        if chosen.len() == n {
+            break;
+        }
+        let new = chosen.iter().all(|&j| {
+            let d = crate::geometry::pose_delta(&poses[j], &poses[i]);
+            d.translation > distinct.0 || d.rotation > distinct.1
+        });
+        if new {
+            chosen.push(i);
+            taken[i] = true;
+        }
+    }
+    for &i in &order {
+        if chosen.len() == n {
+            break;
+        }
+        if !taken[i] {
+            chosen.push(i);
+        }
+    }
+    chosen.into_iter().map(|i| poses[i]).collect()
+}
+
+/// The stable probabilities of `candidates` (centred placements) from their classifier
+/// `logits`, times the overlap factor of each when `check` is given.
+fn overlap_scored(check: Option<&OverlapCheck>, candidates: &[Pose], logits: Vec<f32>) -> Vec<f64> {
+    logits
+        .into_iter()
+        .zip(candidates)
+        .map(|(logit, pose)| {
+            let p = sigmoid(logit);
+            match check {
+                Some(check) => {
+                    let m = pose.cast::<f32>();
+                    let placed: Vec<nalgebra::Point3<f32>> = check.object.iter().map(|q| m * q).collect();
+                    p * check.surface.score_factor(&check.surface.overlap(&placed))
+                }
+                None => p,
+            }
+        })
+        .collect()
 }
 
 /// The classifier rows of each candidate: the centred object moved by the candidate (mask 1),
@@ -232,6 +406,61 @@ mod tests {
             object: PointCloud::new(Frame::world(), object),
             support: PointCloud::new(Frame::world(), support),
         }
+    }
+
+    #[test]
+    fn diverse_selection_takes_distinct_poses_first_then_the_best_of_the_rest() {
+        let at = |x: f64, yaw_deg: f64| {
+            Pose::from_parts(
+                nalgebra::Translation3::new(x, 0.0, 0.0),
+                nalgebra::UnitQuaternion::from_axis_angle(&nalgebra::Vector3::z_axis(), yaw_deg.to_radians()),
+            )
+        };
+        // 0 and 1 are one placement (1 cm, 10° apart); 2 is 5 cm away; 3 is turned 90°.
+        let poses = [
+            at(0.0, 0.0),
+            at(0.01, 10.0),
+            at(0.05, 0.0),
+            at(0.0, 90.0),
+            at(0.011, 5.0),
+        ];
+        let scores = [0.9, 0.95, 0.5, 0.3, 0.94];
+        let chosen = select_diverse(&poses, &scores, 3, &DIVERSE);
+        // By score: 1 (0.95), then 4 and 0 are near 1, 2 is new, 3 is new.
+        assert_eq!(chosen, vec![poses[1], poses[2], poses[3]]);
+        // Asked for more than there are distinct ones: the best duplicates fill in, by score.
+        let chosen = select_diverse(&poses, &scores, 5, &DIVERSE);
+        assert_eq!(chosen, vec![poses[1], poses[2], poses[3], poses[4], poses[0]]);
+        assert!(select_diverse(&poses, &scores, 0, &DIVERSE).is_empty());
+    }
+
+    #[test]
+    fn a_pool_is_scored_once_and_n_placements_come_back() {
+        let settings = ModelSettings::default();
+        let placer =
+            LearnedPlacer::load(&model_dir(None), &settings, CemSettings::default()).unwrap_or_else(|e| panic!("{e}"));
+        assert!(placer.overlap().is_some(), "the overlap check is on by default");
+        let pool = Oversampling { proposals: 2, turns: 3 };
+        let placer = placer.with_oversampling(pool).unwrap();
+        let n = 4;
+        let (out, timings) = placer.place_timed(&query(), n, &mut seed::rng(1, "test", 0)).unwrap();
+        assert_eq!(out.len(), n);
+        // The pool (2 · 3 per placement) once, then CEM on the n chosen.
+        assert_eq!(
+            timings.evaluations,
+            n * pool.factor() + n * CemSettings::default().evaluations_per_proposal()
+        );
+        let again = placer.place(&query(), n, &mut seed::rng(1, "test", 0)).unwrap();
+        assert_eq!(out, again, "the same seed gives the same placements");
+        let bad = Oversampling { proposals: 0, turns: 1 };
+        let placer = placer.with_oversampling(Oversampling::default()).unwrap();
+        assert!(matches!(
+            placer.with_oversampling(bad),
+            Err(PlacementError::BadSetting {
+                field: "oversampling.proposals",
+                ..
+            })
+        ));
     }
 
     #[test]

@@ -22,6 +22,7 @@ pub mod jiang;
 pub mod learned;
 mod manifest;
 pub mod models;
+pub mod overlap;
 pub mod preprocess;
 pub mod rests;
 

@@ -1,0 +1,37 @@
+//! The learned method's options shared by `regrasp place` and `regrasp eval placement`: the
+//! overlap check and the oversampling pool (see `docs/placement.md`).
+
+use regrasp::placement::PlacementError;
+use regrasp::placement::learned::{LearnedPlacer, Oversampling};
+
+/// How the learned method builds and filters its placements beyond the paper's method.
+#[derive(clap::Args, Debug, Clone)]
+pub struct LearnedFlags {
+    /// Proposals drawn per placement asked; the pool is scored once and the placements returned
+    /// are chosen distinct first (1 with `--pool-turns 1`: the paper's method).
+    #[arg(long, default_value_t = Oversampling::DIVERSE.proposals)]
+    pub pool_proposals: usize,
+    /// Copies of each proposal turned about the support's vertical centre line, the proposal
+    /// included (1: none).
+    #[arg(long, default_value_t = Oversampling::DIVERSE.turns)]
+    pub pool_turns: usize,
+    /// Score placements by the classifier alone, without the check that rejects placements
+    /// cutting through the support's cloud (the paper's method).
+    #[arg(long)]
+    pub no_overlap_check: bool,
+}
+
+impl LearnedFlags {
+    /// The placer with these options; a pool of 0 is an error naming the flag.
+    pub fn apply(&self, placer: LearnedPlacer) -> Result<LearnedPlacer, PlacementError> {
+        let placer = if self.no_overlap_check {
+            placer.with_overlap(None)
+        } else {
+            placer
+        };
+        placer.with_oversampling(Oversampling {
+            proposals: self.pool_proposals,
+            turns: self.pool_turns,
+        })
+    }
+}
