@@ -4,7 +4,8 @@
 //! Models come from `$REGRASP_MODELS`, else the crate's `models/`. Before timing, the bench prints
 //! where one query's time goes (median of a few queries): preprocessing, proposal network,
 //! classifier input assembly, classifier (and of it the kNN grouping, thread time), CEM
-//! bookkeeping. tract runs twice: with the classifier planned for its fixed batch (the default)
+//! bookkeeping, overlap check. The query is also timed without the overlap check and with the CLI's
+//! 2 × 4 oversampling pool. tract runs twice: with the classifier planned for its fixed batch (the default)
 //! and, as the baseline, with a symbolic batch. The kNN grouping of one candidate and the classifier graph alone (neighbours
 //! given) are benched separately.
 
@@ -14,7 +15,7 @@ use rand::{Rng, SeedableRng};
 use regrasp::geometry::{Frame, PointCloud};
 use regrasp::placement::cem::CemSettings;
 use regrasp::placement::grouping::{self, Candidate};
-use regrasp::placement::learned::{LearnedPlacer, QueryTimings};
+use regrasp::placement::learned::{LearnedPlacer, Oversampling, QueryTimings};
 use regrasp::placement::models::{
     Backend, CLASSIFIER_ROWS, CandidateNeighbours, ModelSettings, candidate_neighbours, model_dir,
 };
@@ -81,6 +82,7 @@ fn breakdown(placer: &LearnedPlacer, query: &PlacementQuery, runs: usize) -> Que
         classifier_inputs: median(|t| t.classifier_inputs, &mut all),
         classifier: median(|t| t.classifier, &mut all),
         grouping: median(|t| t.grouping, &mut all),
+        overlap: median(|t| t.overlap, &mut all),
         bookkeeping: median(|t| t.bookkeeping, &mut all),
         evaluations: all[0].evaluations,
     }
@@ -95,7 +97,7 @@ fn bench_backend(c: &mut Criterion, label: &str, settings: ModelSettings) {
     eprintln!(
         "placement/{label}: median stages of one query (128 proposals, {} classifier evaluations, batch {}): \
          preprocess {:.1} ms, proposal {:.1} ms, classifier inputs {:.1} ms, classifier {:.1} ms \
-         (of it kNN grouping {:.1} ms thread time), CEM bookkeeping {:.1} ms",
+         (of it kNN grouping {:.1} ms thread time), overlap check {:.1} ms, CEM bookkeeping {:.1} ms",
         t.evaluations,
         placer.models().classifier.batch(),
         ms(t.preprocess),
@@ -103,6 +105,7 @@ fn bench_backend(c: &mut Criterion, label: &str, settings: ModelSettings) {
         ms(t.classifier_inputs),
         ms(t.classifier),
         ms(t.grouping),
+        ms(t.overlap),
         ms(t.bookkeeping)
     );
     let mut group = c.benchmark_group(format!("placement/{label}"));
@@ -116,6 +119,32 @@ fn bench_backend(c: &mut Criterion, label: &str, settings: ModelSettings) {
                 .expect("bench query runs")
         })
     });
+    // The same query without the overlap check (the paper's method), and with the pool the
+    // CLI uses: ratios against `query/128` in one process.
+    if let Some(plain) = load(label, &settings) {
+        let plain = plain.with_overlap(None);
+        group.bench_function("query/128-no-overlap-check", |b| {
+            let mut i = 0u64;
+            b.iter(|| {
+                i += 1;
+                plain
+                    .place(black_box(&q), 128, &mut regrasp::seed::rng(2, "bench", i))
+                    .expect("bench query runs")
+            })
+        });
+    }
+    if let Some(pooled) = load(label, &settings) {
+        let pooled = pooled.with_oversampling(Oversampling::DIVERSE).expect("valid pool");
+        group.bench_function("query/128-pool-2x4", |b| {
+            let mut i = 0u64;
+            b.iter(|| {
+                i += 1;
+                pooled
+                    .place(black_box(&q), 128, &mut regrasp::seed::rng(2, "bench", i))
+                    .expect("bench query runs")
+            })
+        });
+    }
     let object = PreparedCloud::new(&q.object.points).expect("object cloud");
     let support = PreparedCloud::new(&q.support.points).expect("support cloud");
     let noise = vec![[0.1f32, -0.2, 0.3]; 128];

@@ -34,7 +34,9 @@ pub struct QueryTimings {
     /// threads that computed them (thread time: with several threads it exceeds its share of
     /// [`QueryTimings::classifier`]).
     pub grouping: Duration,
-    /// Everything else: noise, CEM sampling and updates, frame changes.
+    /// The overlap check of every candidate (0 with the check off).
+    pub overlap: Duration,
+    /// Everything else: noise, CEM sampling and updates, pool selection, frame changes.
     pub bookkeeping: Duration,
     /// Classifier evaluations (candidates scored).
     pub evaluations: usize,
@@ -207,6 +209,7 @@ impl LearnedPlacer {
         let mut inputs_time = Duration::ZERO;
         let mut classifier_time = Duration::ZERO;
         let mut grouping_time = Duration::ZERO;
+        let mut overlap_time = Duration::ZERO;
         let mut evaluations = 0;
         let mut value = |candidates: &[Pose]| {
             let t = Instant::now();
@@ -217,7 +220,10 @@ impl LearnedPlacer {
             classifier_time += t.elapsed();
             grouping_time += grouping;
             evaluations += candidates.len();
-            Ok::<_, PlacementError>(overlap_scored(check.as_ref(), candidates, logits))
+            let t = Instant::now();
+            let scores = overlap_scored(check.as_ref(), candidates, logits);
+            overlap_time += t.elapsed();
+            Ok::<_, PlacementError>(scores)
         };
         if proposals.len() > n {
             let scores = value(&proposals)?;
@@ -234,10 +240,11 @@ impl LearnedPlacer {
         timings.classifier_inputs = inputs_time;
         timings.classifier = classifier_time;
         timings.grouping = grouping_time;
+        timings.overlap = overlap_time;
         timings.evaluations = evaluations;
         timings.bookkeeping = start
             .elapsed()
-            .saturating_sub(timings.preprocess + timings.proposal + inputs_time + classifier_time);
+            .saturating_sub(timings.preprocess + timings.proposal + inputs_time + classifier_time + overlap_time);
         Ok((out, timings))
     }
 
