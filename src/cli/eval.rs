@@ -94,6 +94,10 @@ struct PlacementArgs {
     /// The Markdown report; report.json is written next to it (same name, .json).
     #[arg(long)]
     out: PathBuf,
+    /// Also write every accepted placement with its verdict to this JSON Lines file: the hard
+    /// examples `tools/train/finetune.py` trains the classifier on (train split only).
+    #[arg(long)]
+    judged_out: Option<PathBuf>,
 }
 
 /// Runs the command.
@@ -193,6 +197,7 @@ fn run_placement(args: PlacementArgs) -> anyhow::Result<()> {
                     .map_err(bad_input)?;
                 let oversampling = placer.oversampling();
                 let overlap = placer.overlap().copied();
+                let cem = *placer.cem();
                 (
                     Box::new(placer),
                     serde_json::json!({"models": dir.display().to_string(), "backend": format!("{:?}", args.backend), "cem": format!("{cem:?}"), "overlap": overlap, "oversampling": oversampling}),
@@ -230,6 +235,10 @@ fn run_placement(args: PlacementArgs) -> anyhow::Result<()> {
         method_info: placers.iter().map(|(n, _, i)| (n.to_string(), i.clone())).collect(),
     };
     let json = write_reports(&args.out, &results, &options, &ctx)?;
+    if let Some(path) = &args.judged_out {
+        let lines = write_judged(path, &results.entries)?;
+        println!("wrote {lines} judged placements to {}", path.display());
+    }
     for (name, r) in &results.methods {
         let m = &r.summary;
         println!(
@@ -253,4 +262,34 @@ fn run_placement(args: PlacementArgs) -> anyhow::Result<()> {
         json.display()
     );
     Ok(())
+}
+
+/// Writes the accepted placements of `entries` as JSON Lines, one per placement: item name and
+/// index, category, method, round, score, `object_in_support` (4 × 4 row-major), the verdict
+/// and the failure (`null` when stable). Returns the number of lines.
+fn write_judged(path: &std::path::Path, entries: &[regrasp::eval::protocol::EntryResult]) -> anyhow::Result<usize> {
+    use std::io::Write;
+    let file = std::fs::File::create(path).with_context(|| format!("--judged-out {}", path.display()))?;
+    let mut out = std::io::BufWriter::new(file);
+    let mut lines = 0;
+    for e in entries {
+        for j in &e.judged {
+            let Some((stable, _)) = j.verdict else { continue };
+            let line = serde_json::json!({
+                "item": e.name,
+                "index": e.item,
+                "group": e.group,
+                "method": e.method,
+                "round": e.round,
+                "score": j.score,
+                "object_in_support": regrasp::geometry::pose_to_row_major(&j.object_in_support),
+                "stable": stable,
+                "failure": j.failure.map(|f| format!("{f:?}")),
+            });
+            writeln!(out, "{line}").with_context(|| format!("writing {}", path.display()))?;
+            lines += 1;
+        }
+    }
+    out.flush().with_context(|| format!("writing {}", path.display()))?;
+    Ok(lines)
 }

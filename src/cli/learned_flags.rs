@@ -1,7 +1,8 @@
 //! The learned method's options shared by `regrasp place` and `regrasp eval placement`: the
-//! overlap check and the oversampling pool (see `docs/placement.md`).
+//! overlap check, the oversampling pool and the CEM score (see `docs/placement.md`).
 
 use regrasp::placement::PlacementError;
+use regrasp::placement::cem::{CemSettings, RefinedScore};
 use regrasp::placement::learned::{LearnedPlacer, Oversampling};
 
 /// How the learned method builds and filters its placements beyond the paper's method.
@@ -19,11 +20,20 @@ pub struct LearnedFlags {
     /// cutting through the support's cloud (the paper's method).
     #[arg(long)]
     pub no_overlap_check: bool,
+    /// A refined placement's score: `mean` of every classifier value CEM saw for it (robust to
+    /// the classifier's noise), or the `best` one (the paper's).
+    #[arg(long, default_value_t = RefinedScore::default())]
+    pub cem_score: RefinedScore,
 }
 
 impl LearnedFlags {
     /// The placer with these options; a pool of 0 is an error naming the flag.
     pub fn apply(&self, placer: LearnedPlacer) -> Result<LearnedPlacer, PlacementError> {
+        let cem = CemSettings {
+            score: self.cem_score,
+            ..*placer.cem()
+        };
+        let placer = placer.with_cem(cem)?;
         let placer = if self.no_overlap_check {
             placer.with_overlap(None)
         } else {

@@ -92,6 +92,10 @@ pub struct EntryResult {
     pub outcome: PairOutcome,
     /// stable / accepted; `null` when nothing was accepted.
     pub accuracy: Option<f64>,
+    /// Every placement of the entry with its verdict, in the method's order (not in report.json:
+    /// `regrasp eval placement --judged-out` writes the accepted ones, hard examples for training).
+    #[serde(skip)]
+    pub judged: Vec<Judged>,
 }
 
 /// A method's numbers in one round.
@@ -382,6 +386,7 @@ fn run_unit(
         seed,
         accuracy: outcome.accuracy(),
         outcome,
+        judged,
     })
 }
 

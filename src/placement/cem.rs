@@ -2,7 +2,7 @@
 //! being the value to maximise.
 //!
 //! **Owns:** [`CemSettings`] (defaults, validation) and the search loop: sampling, elite
-//! selection, mean/std updates, keeping the best candidate seen. **Must not touch:** the networks
+//! selection, mean/std updates, keeping the best candidate seen and the value it reports. **Must not touch:** the networks
 //! themselves (the value comes in as a closure), files.
 //!
 //! **Main types:** [`CemSettings`], [`Refined`]; function [`refine`].
@@ -16,7 +16,8 @@
 //! is the paper's search (`ES.py`) with two documented changes: the space is the tangent space at
 //! the proposal instead of Euler angles, and the **unrefined proposal is scored too** (the official
 //! code injects a near-identity "elite" instead and never scores the proposal). Each proposal's
-//! result is the best candidate seen over all iterations. All proposals are searched together: one
+//! result is the best candidate seen over all iterations, scored by default with the mean of every
+//! value seen for it ([`RefinedScore`]). All proposals are searched together: one
 //! value call per generation covers every proposal's population.
 
 use super::PlacementError;
@@ -45,6 +46,26 @@ pub struct CemSettings {
     pub clip_rotation: f64,
     /// Floor of every std after an update, m or rad (default 0.001).
     pub min_std: f64,
+    /// What a refined placement's value is (default [`RefinedScore::Mean`]).
+    #[serde(default)]
+    pub score: RefinedScore,
+}
+
+/// The value [`refine`] reports for a proposal's result. The placement is the best candidate
+/// seen either way.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum RefinedScore {
+    /// The best candidate's own value: the paper's. The maximum of several noisy scores of
+    /// nearly one pose is biased up, so borderline placements pass the threshold on noise.
+    Best,
+    /// The mean of every value seen for the proposal: the unrefined proposal's and every CEM
+    /// draw's. With the default clip every draw is within 3 mm and 0.003 rad of the proposal,
+    /// far below what a depth camera resolves, so this is the classifier's estimate that a
+    /// placement *there* is stable, robust to its noise. On the train split it raised accuracy
+    /// from 0.755 to 0.798 (`docs/placement.md`).
+    #[default]
+    Mean,
 }
 
 impl Default for CemSettings {
@@ -58,6 +79,34 @@ impl Default for CemSettings {
             clip_translation: 0.003,
             clip_rotation: 0.003,
             min_std: 0.001,
+            score: RefinedScore::default(),
+        }
+    }
+}
+
+impl RefinedScore {
+    /// The name `--cem-score` takes.
+    pub fn name(&self) -> &'static str {
+        match self {
+            RefinedScore::Best => "best",
+            RefinedScore::Mean => "mean",
+        }
+    }
+}
+
+impl std::fmt::Display for RefinedScore {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for RefinedScore {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "best" => Ok(RefinedScore::Best),
+            "mean" => Ok(RefinedScore::Mean),
+            other => Err(format!("unknown CEM score `{other}`, expected best or mean")),
         }
     }
 }
@@ -103,7 +152,7 @@ impl CemSettings {
 pub struct Refined {
     /// The best candidate seen, same frames as the proposal.
     pub placement: Pose,
-    /// Its value (stable probability).
+    /// Its value (stable probability) as [`CemSettings::score`] defines it.
     pub value: f64,
     /// The unrefined proposal's value.
     pub initial_value: f64,
@@ -158,6 +207,8 @@ where
     ];
     let m = settings.population;
     let weights = elite_weights(settings.elites);
+    // Per proposal: the sum and count of every value seen, for `RefinedScore::Mean`.
+    let mut seen: Vec<(f64, usize)> = initial.iter().map(|&v| (v, 1)).collect();
     for _ in 0..settings.iterations {
         let mut deltas = Vec::with_capacity(n * m);
         for (mu, sd) in mean.iter().zip(&std) {
@@ -180,6 +231,8 @@ where
         for i in 0..n {
             let vals = &values[i * m..(i + 1) * m];
             let ds = &deltas[i * m..(i + 1) * m];
+            seen[i].0 += vals.iter().sum::<f64>();
+            seen[i].1 += m;
             // Members by decreasing value; ties (and NaN) keep draw order.
             let mut order: Vec<usize> = (0..m).collect();
             order.sort_by(|&a, &b| vals[b].partial_cmp(&vals[a]).unwrap_or(std::cmp::Ordering::Equal));
@@ -202,6 +255,11 @@ where
             for k in 0..6 {
                 std[i][k] = var[k].sqrt().max(settings.min_std);
             }
+        }
+    }
+    if settings.score == RefinedScore::Mean {
+        for (b, &(sum, count)) in best.iter_mut().zip(&seen) {
+            b.value = sum / count as f64;
         }
     }
     Ok(best)
@@ -249,6 +307,7 @@ mod tests {
             population: 16,
             elites: 4,
             clip_translation: 0.01,
+            score: RefinedScore::Best,
             ..CemSettings::default()
         };
         let mut calls = Vec::new();
@@ -305,6 +364,46 @@ mod tests {
         })
         .unwrap();
         assert_eq!((count, out[0].value, out[0].placement), (1, 0.25, proposal));
+    }
+
+    #[test]
+    fn the_mean_score_is_the_mean_of_every_value_seen_at_the_best_candidate() {
+        let proposals = vec![Pose::translation(0.004, 0.0, 0.0), Pose::translation(0.0, 0.0, 0.0)];
+        let run = |score| {
+            let settings = CemSettings {
+                iterations: 2,
+                score,
+                ..CemSettings::default()
+            };
+            let mut value = peaked(Vector3::zeros());
+            let mut values: Vec<Vec<f64>> = Vec::new();
+            let out = refine(&proposals, &settings, &mut seed::rng(3, "test", 0), |p: &[Pose]| {
+                let v = value(p)?;
+                values.push(v.clone());
+                Ok::<_, PlacementError>(v)
+            })
+            .unwrap();
+            (out, values)
+        };
+        let (mean, values) = run(RefinedScore::Mean);
+        let population = CemSettings::default().population;
+        for (i, r) in mean.iter().enumerate() {
+            // Proposal i's values: its unrefined one, then its population of each generation.
+            let mut own = vec![values[0][i]];
+            for generation in &values[1..] {
+                own.extend_from_slice(&generation[i * population..(i + 1) * population]);
+            }
+            let expected = own.iter().sum::<f64>() / own.len() as f64;
+            assert!((r.value - expected).abs() < 1e-12, "{} against {expected}", r.value);
+            assert!(r.value < own.iter().copied().fold(f64::MIN, f64::max));
+        }
+        // The same draws with the best value: the same placements, each scored by its own value.
+        let (best, _) = run(RefinedScore::Best);
+        let mut value = peaked(Vector3::zeros());
+        for (m, b) in mean.iter().zip(&best) {
+            assert_eq!(m.placement, b.placement);
+            assert_eq!(b.value, value(&[b.placement]).unwrap()[0]);
+        }
     }
 
     #[test]

@@ -10,7 +10,7 @@
 use super::baselines::check_query;
 use super::cem::{CemSettings, refine};
 use super::models::{CLASSIFIER_ROWS, ModelError, ModelSettings, PlacementModels, sigmoid};
-use super::overlap::{OverlapSettings, SupportSurface};
+use super::overlap::{IndexedObject, OverlapSettings, SupportSurface};
 use super::preprocess::{POINTS_PER_CLOUD, PreparedCloud, centred_from_world, vector_to_pose, world_from_centred};
 use super::{PlacementError, PlacementQuery, Placer, ScoredPlacement};
 use crate::geometry::Pose;
@@ -124,6 +124,12 @@ impl LearnedPlacer {
     pub fn with_oversampling(self, oversampling: Oversampling) -> Result<LearnedPlacer, PlacementError> {
         oversampling.validate()?;
         Ok(LearnedPlacer { oversampling, ..self })
+    }
+
+    /// The same placer with `cem`; fails when it is out of range.
+    pub fn with_cem(self, cem: CemSettings) -> Result<LearnedPlacer, PlacementError> {
+        cem.validate()?;
+        Ok(LearnedPlacer { cem, ..self })
     }
 
     /// The oversampling in use.
@@ -289,7 +295,7 @@ impl LearnedPlacer {
             |c: &PreparedCloud| -> Vec<nalgebra::Point3<f32>> { c.centred.iter().map(|p| (*p).into()).collect() };
         Some(OverlapCheck {
             surface: SupportSurface::new(&points(support), settings)?,
-            object: points(object),
+            object: IndexedObject::new(&points(object)),
         })
     }
 }
@@ -298,7 +304,7 @@ impl LearnedPlacer {
 /// classifier's inputs.
 struct OverlapCheck {
     surface: SupportSurface,
-    object: Vec<nalgebra::Point3<f32>>,
+    object: IndexedObject,
 }
 
 /// Poses this close in both translation and rotation count as one placement for
@@ -346,9 +352,9 @@ fn overlap_scored(check: Option<&OverlapCheck>, candidates: &[Pose], logits: Vec
             let p = sigmoid(logit);
             match check {
                 Some(check) => {
-                    let m = pose.cast::<f32>();
-                    let placed: Vec<nalgebra::Point3<f32>> = check.object.iter().map(|q| m * q).collect();
-                    p * check.surface.score_factor(&check.surface.overlap(&placed))
+                    p * check
+                        .surface
+                        .score_factor(&check.surface.overlap_at(&check.object, &pose.cast::<f32>()))
                 }
                 None => p,
             }
@@ -391,6 +397,7 @@ impl Placer for LearnedPlacer {
 mod tests {
     use super::*;
     use crate::geometry::{Frame, PointCloud};
+    use crate::placement::cem::RefinedScore;
     use crate::placement::models::model_dir;
     use crate::seed;
     use nalgebra::Point3;
@@ -474,7 +481,12 @@ mod tests {
     fn scores_are_the_classifiers_and_refinement_never_lowers_them() {
         let settings = ModelSettings::default();
         let dir = model_dir(None);
-        let refined = LearnedPlacer::load(&dir, &settings, CemSettings::default()).unwrap_or_else(|e| panic!("{e}"));
+        let best = CemSettings {
+            score: RefinedScore::Best,
+            ..CemSettings::default()
+        };
+        let refined = LearnedPlacer::load(&dir, &settings, best).unwrap_or_else(|e| panic!("{e}"));
+        let mean = LearnedPlacer::load(&dir, &settings, CemSettings::default()).unwrap();
         let unrefined = LearnedPlacer::load(
             &dir,
             &settings,
@@ -492,8 +504,9 @@ mod tests {
             timings.evaluations,
             n * CemSettings::default().evaluations_per_proposal()
         );
-        // The same seed gives the same noise, hence the same proposals.
+        // The same seed gives the same noise, hence the same proposals (and the same draws).
         let base = unrefined.place(&q, n, &mut seed::rng(4, "test", 0)).unwrap();
+        let averaged = mean.place(&q, n, &mut seed::rng(4, "test", 0)).unwrap();
         let object = PreparedCloud::new(&q.object.points).unwrap();
         let support = PreparedCloud::new(&q.support.points).unwrap();
         let centred: Vec<Pose> = out
@@ -501,7 +514,7 @@ mod tests {
             .map(|s| centred_from_world(&s.placement, &object.offset, &support.offset))
             .collect();
         let rescored = refined.score_centred(&object, &support, &centred).unwrap();
-        for ((s, b), r) in out.iter().zip(&base).zip(&rescored) {
+        for (((s, b), r), m) in out.iter().zip(&base).zip(&rescored).zip(&averaged) {
             assert!((0.0..=1.0).contains(&s.score));
             assert!(s.score >= b.score, "refined {} < unrefined {}", s.score, b.score);
             // The world-frame placement maps back to the centred candidate that was scored.
@@ -510,6 +523,9 @@ mod tests {
                 "score {} but the classifier says {r}",
                 s.score
             );
+            // The mean score: the same placement, scored at most as high as the best value.
+            assert_eq!(m.placement, s.placement);
+            assert!(m.score <= s.score + 1e-12, "mean {} > best {}", m.score, s.score);
         }
     }
 }

@@ -21,7 +21,7 @@
 //! learned placer), z up.
 
 use crate::geometry::PointIndex;
-use nalgebra::{Matrix3, Point3, Vector3};
+use nalgebra::{Isometry3, Matrix3, Point3, Vector3};
 
 /// The thresholds of the overlap check (defaults chosen on the train split's validation slice,
 /// `docs/placement.md`).
@@ -83,6 +83,34 @@ pub struct Overlap {
     pub support_depth: f32,
     /// Deepest object point below the table, lifted likewise (0 when none is).
     pub table_depth: f32,
+}
+
+/// An object cloud in its own frame, indexed once to be tested at many placements
+/// ([`SupportSurface::overlap_at`]).
+pub struct IndexedObject {
+    points: Vec<Point3<f32>>,
+    index: PointIndex,
+    bounds: Option<(Point3<f32>, Point3<f32>)>,
+}
+
+impl std::fmt::Debug for IndexedObject {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("IndexedObject")
+            .field("points", &self.points.len())
+            .field("bounds", &self.bounds)
+            .finish_non_exhaustive()
+    }
+}
+
+impl IndexedObject {
+    /// Indexes `points` (the object's frame).
+    pub fn new(points: &[Point3<f32>]) -> IndexedObject {
+        IndexedObject {
+            points: points.to_vec(),
+            index: PointIndex::new(points),
+            bounds: bounds(points),
+        }
+    }
 }
 
 /// One planar patch of the support: a point, the unit normal of its neighbourhood (sign
@@ -147,31 +175,47 @@ impl SupportSurface {
     /// How deep the placed object points `object` (already moved to the placement, same frame
     /// as the support), lifted by `release_lift`, cut into the support and the table.
     pub fn overlap(&self, object: &[Point3<f32>]) -> Overlap {
+        self.overlap_at(&IndexedObject::new(object), &Isometry3::identity())
+    }
+
+    /// How deep `object` at `placement` (its frame → the support's frame), lifted by
+    /// `release_lift`, cuts into the support and the table: [`SupportSurface::overlap`] of the
+    /// moved points, computed without moving them. The patches are moved into the object's frame
+    /// instead, so the object's index is built once for every placement tested.
+    pub fn overlap_at(&self, object: &IndexedObject, placement: &Isometry3<f32>) -> Overlap {
         let s = &self.settings;
-        let lifted: Vec<Point3<f32>> = object.iter().map(|p| p + Vector3::z() * s.release_lift).collect();
-        let Some((lo, hi)) = bounds(&lifted) else {
+        let Some((lo, hi)) = object.bounds else {
             return Overlap::default();
         };
-        let table_depth = (self.table_z - lo.z).max(0.0);
+        // Lowest placed point: z of R·p is p · (Rᵀ ẑ).
+        let up = placement.rotation.inverse() * Vector3::z();
+        let lowest = object
+            .points
+            .iter()
+            .map(|p| p.coords.dot(&up))
+            .fold(f32::INFINITY, f32::min)
+            + placement.translation.z
+            + s.release_lift;
+        let table_depth = (self.table_z - lowest).max(0.0);
+        // Lifting the object by `release_lift` is lowering the patches by it.
+        let to_object = placement.inverse();
+        let lift = Vector3::z() * s.release_lift;
         let r = s.radius;
         let near_box = |p: &Point3<f32>| (0..3).all(|k| p[k] >= lo[k] - r && p[k] <= hi[k] + r);
         let mut support_depth = 0.0f32;
-        let mut candidates = self.patches.iter().filter(|patch| near_box(&patch.point)).peekable();
-        if candidates.peek().is_none() {
-            return Overlap {
-                support_depth,
-                table_depth,
-            };
-        }
-        let index = PointIndex::new(&lifted);
         let (mut above, mut below) = (Vec::new(), Vec::new());
-        for patch in candidates {
+        for patch in &self.patches {
+            let point = to_object * (patch.point - lift);
+            if !near_box(&point) {
+                continue;
+            }
+            let normal = to_object.rotation * patch.normal;
             above.clear();
             below.clear();
-            for i in index.within(&patch.point, r) {
-                let d = lifted[i] - patch.point;
-                let offset = d.dot(&patch.normal);
-                if (d - patch.normal * offset).norm_squared() > s.lateral_radius * s.lateral_radius {
+            for i in object.index.within(&point, r) {
+                let d = object.points[i] - point;
+                let offset = d.dot(&normal);
+                if (d - normal * offset).norm_squared() > s.lateral_radius * s.lateral_radius {
                     continue;
                 }
                 if offset > 0.0 {
@@ -341,6 +385,39 @@ mod tests {
         let through = surface.overlap(&rod(Point3::new(0.1, 0.0, 0.05), 0.0));
         assert!(through.support_depth > 0.006, "{through:?}");
         assert_eq!(surface.score_factor(&through), 0.0);
+    }
+
+    #[test]
+    fn testing_an_indexed_object_at_a_placement_equals_testing_the_moved_points() {
+        let surface = SupportSurface::new(&open_box(), OverlapSettings::default()).unwrap();
+        let object = rod(Point3::origin(), 0.0);
+        let indexed = IndexedObject::new(&object);
+        // Resting on the floor, through a wall, tilted through the floor and table, turned in yaw.
+        let placements = [
+            Isometry3::translation(0.0, 0.0, 0.021),
+            Isometry3::translation(0.1, 0.0, 0.05),
+            Isometry3::new(
+                Vector3::new(0.0, 0.0, 0.01),
+                Vector3::new(0.0, -std::f32::consts::FRAC_PI_6, 0.0),
+            ),
+            Isometry3::new(Vector3::new(0.05, -0.03, 0.03), Vector3::new(0.1, 0.2, 1.1)),
+        ];
+        let mut cuts = 0;
+        for placement in &placements {
+            let moved: Vec<Point3<f32>> = object.iter().map(|p| placement * p).collect();
+            let (a, b) = (surface.overlap(&moved), surface.overlap_at(&indexed, placement));
+            assert!(
+                (a.support_depth - b.support_depth).abs() < 1e-5 && (a.table_depth - b.table_depth).abs() < 1e-5,
+                "{placement:?}: moved {a:?}, indexed {b:?}"
+            );
+            cuts += usize::from(surface.score_factor(&b) == 0.0);
+        }
+        assert!(cuts >= 2, "the wall and the tilted rod cut: {cuts}");
+        assert_eq!(IndexedObject::new(&[]).bounds, None);
+        assert_eq!(
+            surface.overlap_at(&IndexedObject::new(&[]), &placements[0]),
+            Overlap::default()
+        );
     }
 
     #[test]

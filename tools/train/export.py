@@ -215,8 +215,14 @@ def build_fixture(
 
 
 def load_checkpoint(path: str, model: str):
+    """The network of a train.py checkpoint; a `classifier-finetune` one is BatchNorm-folded already."""
     state = torch.load(path, map_location="cpu", weights_only=False)
-    net = nets.ProposalNet() if model == "proposal" else nets.ClassifierNet()
+    if model == "proposal":
+        net = nets.ProposalNet()
+    elif state.get("info", {}).get("model") == "classifier-finetune":
+        net = nets.fold_all(nets.ClassifierNet())
+    else:
+        net = nets.ClassifierNet()
     net.load_state_dict(state["model"])
     return net.eval(), state
 

@@ -6,8 +6,11 @@ and `log.csv`. Must not touch: the test split (refused), network and loss defini
 
     python tools/train/train.py proposal   --data out/ds-train --out out/train/proposal   --minutes 20
     python tools/train/train.py classifier --data out/ds-train --out out/train/classifier --minutes 25
+    python tools/train/train.py classifier-finetune --data out/ds-train --out out/train/classifier-ft \
+        --init-onnx models/placement-classifier.onnx --judged out/hard/judged.jsonl --lr 2e-4 --minutes 20
     [--epochs E] [--batch B] [--seed S] [--threads T] [--resume] [--device cpu|cuda]
 
+`classifier-finetune` (finetune.py) continues an exported classifier on the placer's judged placements.
 Stops cleanly at --minutes (wall time of this run plus earlier runs when resuming) or after --epochs.
 """
 
@@ -27,17 +30,19 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 import data as D  # noqa: E402
 import losses as L  # noqa: E402
+import finetune  # noqa: E402
 import nets  # noqa: E402
 
 DEFAULTS = {
     "proposal": {"batch": 8, "val_every": 200, "poses": 128},
     "classifier": {"batch": 32, "val_every": 100, "poses": 0},
+    "classifier-finetune": {"batch": 32, "val_every": 200, "poses": 0},
 }
 
 
 def parse_args(argv=None) -> argparse.Namespace:
     p = argparse.ArgumentParser(description="Train a placement network (see the module docstring).")
-    p.add_argument("model", choices=["proposal", "classifier"])
+    p.add_argument("model", choices=["proposal", "classifier", "classifier-finetune"])
     p.add_argument("--data", required=True, help="a train-split dataset folder (regrasp dataset generate)")
     p.add_argument("--out", required=True, help="output folder: latest.pt, best.pt, log.csv, args.json")
     p.add_argument("--minutes", type=float, default=None, help="wall-clock budget (all runs of --resume together)")
@@ -52,6 +57,8 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--val-every", type=int, default=None, help="steps between validations (and checkpoints)")
     p.add_argument("--val-size", type=int, default=768, help="classifier: validation candidates (fixed, seeded)")
     p.add_argument("--print-every", type=int, default=20)
+    p.add_argument("--init-onnx", default=None, help="classifier-finetune: the exported classifier to start from")
+    p.add_argument("--judged", default=None, help="classifier-finetune: regrasp eval placement --judged-out file")
     p.add_argument("--cache", default=None, help="FPS cache folder (default: OUT/../cache)")
     args = p.parse_args(argv)
     for key, value in DEFAULTS[args.model].items():
@@ -211,7 +218,8 @@ def main(argv=None) -> int:
     rng = seed_everything(args.seed)
     cache = args.cache or os.path.join(os.path.dirname(os.path.abspath(args.out)), "cache")
     data = D.TrainData(args.data, cache_dir=cache)
-    task = ProposalTask(data, args) if args.model == "proposal" else ClassifierTask(data, args)
+    tasks = {"proposal": ProposalTask, "classifier": ClassifierTask, "classifier-finetune": finetune.FinetuneTask}
+    task = tasks[args.model](data, args)
     task.net.to(device)
     opt = torch.optim.Adam(task.net.parameters(), lr=args.lr, betas=(0.9, 0.999), weight_decay=0.0)
     steps_per_epoch = max(1, task.units() // args.batch)
