@@ -12,6 +12,9 @@ inputs, architecture "regrasp-small-v2"), `models/manifest.json` and `models/pla
 `--proposal-onnx FILE` reuses an already exported proposal graph (copied byte for byte, its sha256 goes
 into the manifest) instead of exporting it again; the checkpoint given by `--proposal` must be the one it
 was exported from (the fixture's poses come from it, and the export checks the file reproduces them).
+Without `--proposal`, the fixture's poses come from the file itself (onnxruntime) and its training record
+from the manifest.json beside that file that lists the same sha256 (a fine-tuned classifier beside
+the shipped proposal graph).
 """
 
 from __future__ import annotations
@@ -165,10 +168,26 @@ def fixture_knn_gap(o: np.ndarray, s: np.ndarray, cls: np.ndarray) -> float:
     return min(gaps)
 
 
+def onnx_proposer(path: str):
+    """`propose(object [1, 1024, 3], support [1, 1024, 3], noise [N, 3]) -> poses [N, 6]` of an exported
+    proposal graph, run by onnxruntime: the fixture's reference when the graph is reused without its
+    checkpoint."""
+    import onnxruntime as ort
+
+    session = ort.InferenceSession(path)
+
+    def propose(o, s, z):
+        feeds = {"object_points": o.numpy(), "support_points": s.numpy(), "noise": z.numpy().astype(np.float32)}
+        return torch.from_numpy(session.run(None, feeds)[0])
+
+    return propose
+
+
 def build_fixture(
-    proposal: nets.ProposalNet, classifier: nets.ClassifierNet, data_root: str | None, batch: int | None = None
+    proposal, classifier: nets.ClassifierNet, data_root: str | None, batch: int | None = None
 ) -> dict:
-    """Inputs and torch outputs (folded eval graphs) of the contract's placement-fixture.json, with the
+    """Inputs and torch outputs (folded eval graphs; `proposal` may instead be `onnx_proposer` of a reused
+    graph) of the contract's placement-fixture.json, with the
     classifier's neighbour indices (`classifier_neighbours` of `classifier_points`, exactly as torch used
     them). The largest classifier batch (4, 3, 2, 1) and then the finest coordinate grid (none, 1e-5 m,
     1e-4 m) that keep the file under 200 KB are used; JSON needs about 60 KB per classifier sample (points
@@ -182,7 +201,8 @@ def build_fixture(
         for o, s, t, _ in options
     ]
     obj, sup, tc, source = options[int(np.argmax(gaps))]
-    pgraph = nets.ProposalGraph(nets.fold_all(proposal)).eval()
+    pgraph = proposal if callable(proposal) and not isinstance(proposal, torch.nn.Module) else None
+    pgraph = pgraph or nets.ProposalGraph(nets.fold_all(proposal)).eval()
     cgraph = nets.ClassifierGraph(nets.fold_all(classifier)).eval()
     noise = np.random.default_rng(1).normal(size=(8, 3))
     noise[0] = 0.0
@@ -244,6 +264,11 @@ def training_summary(state: dict | None) -> dict:
         "train_units": info.get("train_units"),
         "val_metrics": state.get("metrics"),
         "torch": info.get("torch"),
+        **(
+            {"finetune": {k: info["args"].get(k) for k in ("init_onnx", "judged", "lr")}}
+            if info.get("model") == "classifier-finetune"
+            else {}
+        ),
     }
 
 
@@ -263,13 +288,16 @@ def export_all(
 ) -> dict:
     """Writes the two graphs, the manifest and the fixture into `out`. `proposal_onnx`: an exported proposal
     graph to reuse byte for byte (copied unless it already is out/placement-proposal.onnx) instead of
-    exporting `proposal` again."""
+    exporting `proposal` again. `proposal` may be None with `proposal_onnx` (see the module docstring)."""
+    if proposal is None and proposal_onnx is None:
+        raise ValueError("export_all: give a proposal network, proposal_onnx, or both")
     os.makedirs(out, exist_ok=True)
     p_path, c_path = os.path.join(out, PROPOSAL_FILE), os.path.join(out, CLASSIFIER_FILE)
     if proposal_onnx is None:
         export_proposal(proposal, p_path)
     elif not (os.path.exists(p_path) and os.path.samefile(proposal_onnx, p_path)):
         shutil.copyfile(proposal_onnx, p_path)
+    previous = previous_manifest(os.path.dirname(os.path.abspath(proposal_onnx))) if proposal is None else None
     export_classifier(classifier, c_path)
     info = (p_state or c_state or {}).get("info", {})
     manifest = {
@@ -301,20 +329,39 @@ def export_all(
             "seed": info.get("dataset_seed"),
             "dataset_items": info.get("dataset_items"),
             "validation": "train items with index % 10 == 9",
-            "proposal": training_summary(p_state),
+            "proposal": previous_proposal_training(previous, p_path) if proposal is None else training_summary(p_state),
             "classifier": training_summary(c_state),
         },
     }
     with open(os.path.join(out, "manifest.json"), "w", encoding="utf-8") as f:
         json.dump(manifest, f, indent=1)
         f.write("\n")
-    fixture = build_fixture(proposal, classifier, data_root, fixture_batch)
-    if proposal_onnx is not None:
+    reference = onnx_proposer(p_path) if proposal is None else proposal
+    fixture = build_fixture(reference, classifier, data_root, fixture_batch)
+    if proposal_onnx is not None and proposal is not None:
         check_proposal_file(p_path, fixture)
     with open(os.path.join(out, "placement-fixture.json"), "w", encoding="utf-8") as f:
         json.dump(fixture, f, separators=(",", ":"))
         f.write("\n")
     return manifest
+
+
+def previous_manifest(out: str) -> dict | None:
+    path = os.path.join(out, "manifest.json")
+    if not os.path.isfile(path):
+        return None
+    with open(path, encoding="utf-8") as f:
+        return json.load(f)
+
+
+def previous_proposal_training(previous: dict | None, p_path: str) -> dict:
+    """The proposal's training record from the manifest that shipped the reused graph (same sha256)."""
+    if previous is None:
+        raise SystemExit(f"no manifest.json beside {p_path}: give --proposal CHECKPOINT to describe its training")
+    shipped = previous.get("files", {}).get("proposal", {})
+    if shipped.get("sha256") != file_info(p_path)["sha256"]:
+        raise SystemExit(f"{p_path}: not the proposal graph manifest.json describes; give --proposal CHECKPOINT")
+    return previous["training"]["proposal"]
 
 
 def check_proposal_file(path: str, fixture: dict) -> None:
@@ -331,7 +378,7 @@ def check_proposal_file(path: str, fixture: dict) -> None:
 
 def main() -> int:
     p = argparse.ArgumentParser(description="Export the placement networks to ONNX (see the module docstring).")
-    p.add_argument("--proposal", required=True)
+    p.add_argument("--proposal", default=None, help="proposal checkpoint (optional with --proposal-onnx)")
     p.add_argument("--classifier", required=True)
     p.add_argument("--out", default="models")
     p.add_argument("--data", default=None, help="dataset for the fixture's clouds (default: the training dataset)")
@@ -342,9 +389,11 @@ def main() -> int:
         "--proposal-onnx", default=None, help="reuse this exported proposal graph (byte for byte) instead of exporting"
     )
     args = p.parse_args()
-    proposal, p_state = load_checkpoint(args.proposal, "proposal")
+    if args.proposal is None and args.proposal_onnx is None:
+        p.error("give --proposal CHECKPOINT, --proposal-onnx FILE, or both")
+    proposal, p_state = load_checkpoint(args.proposal, "proposal") if args.proposal else (None, None)
     classifier, c_state = load_checkpoint(args.classifier, "classifier")
-    data_root = args.data or p_state.get("info", {}).get("dataset")
+    data_root = args.data or (p_state or c_state).get("info", {}).get("dataset")
     manifest = export_all(
         proposal, classifier, args.out, p_state, c_state, data_root, args.fixture_batch, args.proposal_onnx
     )

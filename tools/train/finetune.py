@@ -81,7 +81,8 @@ def classifier_from_onnx(path: str) -> nets.ClassifierNet:
 
 
 def read_judged(path: str) -> list:
-    """The lines of a `--judged-out` file: dicts with item, index, object_in_support [4, 4], stable.
+    """The lines of a `--judged-out` file: dicts with item, index, object_in_support (16 numbers, row-major,
+    or 4 x 4), stable.
     Raises ValueError naming the file, line and field of a malformed line."""
     out = []
     with open(path, encoding="utf-8") as f:
@@ -91,8 +92,9 @@ def read_judged(path: str) -> list:
             try:
                 row = json.loads(line)
                 pose = np.asarray(row["object_in_support"], dtype=np.float64)
-                if pose.shape != (4, 4) or not np.isfinite(pose).all():
-                    raise ValueError(f"object_in_support has shape {pose.shape}, expected a finite 4 x 4")
+                if pose.size != 16 or not np.isfinite(pose).all():
+                    raise ValueError(f"object_in_support has shape {pose.shape}, expected 16 finite numbers (4 x 4)")
+                pose = pose.reshape(4, 4)  # row-major, as the Rust side writes it
                 out.append({"item": str(row["item"]), "pose": pose, "stable": bool(row["stable"])})
             except (KeyError, TypeError, ValueError) as e:
                 raise ValueError(f"{path}:{number}: {e!r} (expected a line of regrasp eval placement --judged-out)")

@@ -114,6 +114,24 @@ def test_reused_proposal_graph_is_copied_byte_for_byte(exported, tmp_path):
         export.export_all(other, c, str(tmp_path / "other"), proposal_onnx=os.path.join(out, export.PROPOSAL_FILE))
 
 
+def test_a_classifier_exported_beside_a_reused_proposal_graph_without_its_checkpoint(exported, tmp_path):
+    out, p, c, manifest = exported
+    source = os.path.join(out, export.PROPOSAL_FILE)
+    again = export.export_all(None, c, str(tmp_path), proposal_onnx=source)
+    assert again["files"] == manifest["files"]
+    # The proposal's training record comes from the manifest beside the reused graph.
+    assert again["training"]["proposal"] == manifest["training"]["proposal"]
+    fixture = json.load(open(tmp_path / "placement-fixture.json"))
+    original = json.load(open(os.path.join(out, "placement-fixture.json")))
+    assert np.abs(np.array(fixture["poses"]) - np.array(original["poses"])).max() < 1e-4
+    # Without a manifest listing that graph, there is nothing to describe its training by.
+    lone = tmp_path / "lone"
+    lone.mkdir()
+    (lone / export.PROPOSAL_FILE).write_bytes(open(source, "rb").read())
+    with pytest.raises(SystemExit, match="no manifest.json"):
+        export.export_all(None, c, str(tmp_path / "elsewhere"), proposal_onnx=str(lone / export.PROPOSAL_FILE))
+
+
 def test_manifest_and_fixture(exported):
     out, _, _, manifest = exported
     assert manifest["format"] == "regrasp-placement-models" and manifest["version"] == 1

@@ -85,13 +85,13 @@ def test_judged_placements_become_candidates_of_their_items(dataset, tmp_path): 
     path = tmp_path / "judged.jsonl"
     rows = [
         {"item": rec.name, "index": rec.index, "object_in_support": pose.tolist(), "stable": True},
-        {"item": rec.name, "index": rec.index, "object_in_support": pose.tolist(), "stable": False},
+        {"item": rec.name, "index": rec.index, "object_in_support": pose.reshape(-1).tolist(), "stable": False},
     ]
     path.write_text("".join(json.dumps(r) + "\n" for r in rows))
     train, val = finetune.add_judged(data, finetune.read_judged(str(path)))
     pairs = train if not D.is_validation(rec.index) else val
     assert [i for _, i in pairs] == [before, before + 1]
-    # The same object-in-support pose gives the same world transform as the dataset's own candidate.
+    # The same object-in-support pose (nested or flat row-major) gives the same world transform as the dataset's own candidate.
     assert np.allclose(rec.candidate_transforms[before], rec.candidate_transforms[0])
     assert list(rec.stable[before:]) == [1, 0] and rec.keep[before:].all()
     sample = D.classifier_sample(data, rec, before + 1, None, train=False)
