@@ -315,6 +315,8 @@ def main(argv=None) -> int:
         shown = " ".join(f"{k}={v:.4g}" for k, v in metrics.items())
         print(f"[val] step {step} {shown}{' (best)' if is_best else ''} {elapsed() / 60:.1f} min", flush=True)
 
+    if args.model == "classifier-finetune" and step == 0:
+        checkpoint(task.validate(device))  # the starting classifier's figures: row 0 of log.csv
     while True:
         if (budget and elapsed() >= budget) or (max_steps and step >= max_steps):
             break
