@@ -150,7 +150,6 @@ class FinetuneTask:
         val_orig = D.classifier_candidates(data.val_items)
         judged_train, judged_val = add_judged(data, read_judged(args.judged))
         self.items = originals + judged_train
-        self.judged_units = len(judged_train)
         print(f"finetune: {len(originals)} dataset candidates + {len(judged_train)} judged placements", flush=True)
         pick = np.random.default_rng(777)
         chosen = sorted(pick.permutation(len(val_orig))[: args.val_size])
