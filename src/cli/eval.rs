@@ -265,7 +265,8 @@ fn run_placement(args: PlacementArgs) -> anyhow::Result<()> {
 }
 
 /// Writes the accepted placements of `entries` as JSON Lines, one per placement: item name and
-/// index, category, method, round, score, `object_in_support` (4 × 4 row-major), the verdict
+/// index, category, method, round, score, `object_in_support` (16 numbers, a 4 × 4 matrix
+/// row-major), the verdict
 /// and the failure (`null` when stable). Returns the number of lines.
 fn write_judged(path: &std::path::Path, entries: &[regrasp::eval::protocol::EntryResult]) -> anyhow::Result<usize> {
     use std::io::Write;

@@ -2,8 +2,8 @@
 //! being the value to maximise.
 //!
 //! **Owns:** [`CemSettings`] (defaults, validation) and the search loop: sampling, elite
-//! selection, mean/std updates, keeping the best candidate seen and the value it reports. **Must not touch:** the networks
-//! themselves (the value comes in as a closure), files.
+//! selection, mean/std updates, keeping the best candidate seen and the value it reports.
+//! **Must not touch:** the networks themselves (the value comes in as a closure), files.
 //!
 //! **Main types:** [`CemSettings`], [`Refined`]; function [`refine`].
 //!
@@ -62,8 +62,8 @@ pub enum RefinedScore {
     /// The mean of every value seen for the proposal: the unrefined proposal's and every CEM
     /// draw's. With the default clip every draw is within 3 mm and 0.003 rad of the proposal,
     /// far below what a depth camera resolves, so this is the classifier's estimate that a
-    /// placement *there* is stable, robust to its noise. On the train split it raised accuracy
-    /// from 0.755 to 0.798 (`docs/placement.md`).
+    /// placement *there* is stable, robust to its noise. On the train split (classifier v3) it
+    /// raised accuracy from 0.755 to 0.798 (`docs/placement.md`).
     #[default]
     Mean,
 }

@@ -201,8 +201,7 @@ def build_fixture(
         for o, s, t, _ in options
     ]
     obj, sup, tc, source = options[int(np.argmax(gaps))]
-    pgraph = proposal if callable(proposal) and not isinstance(proposal, torch.nn.Module) else None
-    pgraph = pgraph or nets.ProposalGraph(nets.fold_all(proposal)).eval()
+    pgraph = nets.ProposalGraph(nets.fold_all(proposal)).eval() if isinstance(proposal, nets.ProposalNet) else proposal
     cgraph = nets.ClassifierGraph(nets.fold_all(classifier)).eval()
     noise = np.random.default_rng(1).normal(size=(8, 3))
     noise[0] = 0.0
