@@ -5,7 +5,7 @@
 //! where one query's time goes (median of a few queries): preprocessing, proposal network,
 //! classifier input assembly, classifier (and of it the kNN grouping, thread time), CEM
 //! bookkeeping, overlap check. The query is also timed without the overlap check and with the CLI's
-//! 2 × 4 oversampling pool. tract runs twice: with the classifier planned for its fixed batch (the default)
+//! default oversampling pool (2 × 11). tract runs twice: with the classifier planned for its fixed batch (the default)
 //! and, as the baseline, with a symbolic batch. The kNN grouping of one candidate and the classifier graph alone (neighbours
 //! given) are benched separately.
 
@@ -85,6 +85,7 @@ fn breakdown(placer: &LearnedPlacer, query: &PlacementQuery, runs: usize) -> Que
         overlap: median(|t| t.overlap, &mut all),
         bookkeeping: median(|t| t.bookkeeping, &mut all),
         evaluations: all[0].evaluations,
+        overlap_rejected: all[0].overlap_rejected,
     }
 }
 
@@ -95,10 +96,12 @@ fn bench_backend(c: &mut Criterion, label: &str, settings: ModelSettings) {
     let t = breakdown(&placer, &q, 5);
     let ms = |d: Duration| d.as_secs_f64() * 1e3;
     eprintln!(
-        "placement/{label}: median stages of one query (128 proposals, {} classifier evaluations, batch {}): \
+        "placement/{label}: median stages of one query (128 proposals, {} classifier evaluations, {} candidates \
+         rejected by the overlap check first, batch {}): \
          preprocess {:.1} ms, proposal {:.1} ms, classifier inputs {:.1} ms, classifier {:.1} ms \
          (of it kNN grouping {:.1} ms thread time), overlap check {:.1} ms, CEM bookkeeping {:.1} ms",
         t.evaluations,
+        t.overlap_rejected,
         placer.models().classifier.batch(),
         ms(t.preprocess),
         ms(t.proposal),
@@ -135,7 +138,7 @@ fn bench_backend(c: &mut Criterion, label: &str, settings: ModelSettings) {
     }
     if let Some(pooled) = load(label, &settings) {
         let pooled = pooled.with_oversampling(Oversampling::DIVERSE).expect("valid pool");
-        group.bench_function("query/128-pool-2x4", |b| {
+        group.bench_function("query/128-pool", |b| {
             let mut i = 0u64;
             b.iter(|| {
                 i += 1;

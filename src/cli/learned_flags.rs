@@ -16,6 +16,10 @@ pub struct LearnedFlags {
     /// included (1: none).
     #[arg(long, default_value_t = Oversampling::DIVERSE.turns)]
     pub pool_turns: usize,
+    /// Copies of each (turned) proposal moved 4 cm sideways, in this many directions evenly
+    /// round (0: none).
+    #[arg(long, default_value_t = Oversampling::DIVERSE.shifts)]
+    pub pool_shifts: usize,
     /// Score placements by the classifier alone, without the check that rejects placements
     /// cutting through the support's cloud (the paper's method).
     #[arg(long)]
@@ -42,6 +46,7 @@ impl LearnedFlags {
         placer.with_oversampling(Oversampling {
             proposals: self.pool_proposals,
             turns: self.pool_turns,
+            shifts: self.pool_shifts,
         })
     }
 }

@@ -40,6 +40,9 @@ pub struct QueryTimings {
     pub bookkeeping: Duration,
     /// Classifier evaluations (candidates scored).
     pub evaluations: usize,
+    /// Candidates the overlap check scored 0 before the classifier saw them (not in
+    /// [`QueryTimings::evaluations`]).
+    pub overlap_rejected: usize,
 }
 
 /// The learned method (name `learned`): `n` proposals from the proposal network (noise row 0 is
@@ -58,10 +61,11 @@ pub struct LearnedPlacer {
     oversampling: Oversampling,
 }
 
-/// Test-time oversampling for diverse placements: a pool of `proposals × turns` candidates per
-/// placement asked, scored once, from which the `n` placements returned are chosen distinct
-/// first (see [`select_diverse`]) and then refined by CEM. The default (1, 1) is the paper's
-/// method: the `n` proposals as they come.
+/// Test-time oversampling for diverse placements: a pool of `proposals × turns × (1 + shifts)`
+/// candidates per placement asked, scored once, from which the `n` placements returned are
+/// chosen distinct first (see [`select_diverse`]) and then refined by CEM. The default (1, 1, 0)
+/// is the paper's method: the `n` proposals as they come. The overlap check runs first on the whole pool, and
+/// only the candidates it does not reject go to the classifier.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Oversampling {
@@ -71,36 +75,77 @@ pub struct Oversampling {
     /// full turn, the proposal itself included (≥ 1): a tool leaning in a mug or lying in a
     /// box rests as well a quarter turn round.
     pub turns: usize,
+    /// Copies of each (turned) proposal moved horizontally by [`SHIFT_M`], in this many
+    /// directions evenly round (0: none). It raises diversity but not accuracy: a copy that cuts
+    /// a wall is rejected by the overlap check, but one left floating over a bowl's curved floor or
+    /// a mug's is one the classifier has never seen and it misjudges many of them
+    /// (`docs/placement.md`), so the default is none.
+    #[serde(default)]
+    pub shifts: usize,
 }
+
+/// How far [`Oversampling::shifts`] moves a copy: beyond the 3 cm at which two placements count
+/// as distinct, within a bowl's or a box's floor.
+pub const SHIFT_M: f64 = 0.04;
 
 impl Default for Oversampling {
     fn default() -> Self {
-        Oversampling { proposals: 1, turns: 1 }
+        Oversampling {
+            proposals: 1,
+            turns: 1,
+            shifts: 0,
+        }
     }
 }
 
 impl Oversampling {
     /// The pool `regrasp place` and `regrasp eval placement` use by default: 2 proposals, each
-    /// in 4 turns, per placement asked. Chosen on the train split (`docs/placement.md`): it
-    /// nearly doubles the distinct stable placements for about 2.6 times the classifier calls.
-    pub const DIVERSE: Oversampling = Oversampling { proposals: 2, turns: 4 };
+    /// in 11 turns (32.7° apart, just over the 30° at which two placements are distinct), per
+    /// placement asked. Chosen on the train split's validation items (`docs/placement.md`):
+    /// against 2 × 4 it raised both the accuracy and the distinct stable placements.
+    pub const DIVERSE: Oversampling = Oversampling {
+        proposals: 2,
+        turns: 11,
+        shifts: 0,
+    };
 
     /// Candidates pooled per placement asked.
     pub fn factor(&self) -> usize {
-        self.proposals * self.turns
+        self.proposals * self.turns * (1 + self.shifts)
     }
 
-    /// Checks both counts; the error names the first out of range.
+    /// The pool of centred `proposals` (support centred frame): each proposal, then its copies,
+    /// turn by turn and, within a turn, shift by shift.
+    fn pool(&self, proposals: &[Pose]) -> Vec<Pose> {
+        let mut pool = Vec::with_capacity(proposals.len() * self.factor());
+        for p in proposals {
+            for k in 0..self.turns {
+                let angle = std::f64::consts::TAU * k as f64 / self.turns as f64;
+                let turned = nalgebra::UnitQuaternion::from_axis_angle(&nalgebra::Vector3::z_axis(), angle) * *p;
+                pool.push(turned);
+                for j in 0..self.shifts {
+                    let heading = std::f64::consts::TAU * j as f64 / self.shifts as f64;
+                    pool.push(
+                        nalgebra::Translation3::new(SHIFT_M * heading.cos(), SHIFT_M * heading.sin(), 0.0) * turned,
+                    );
+                }
+            }
+        }
+        pool
+    }
+
+    /// Checks every count; the error names the first out of range.
     pub fn validate(&self) -> Result<(), PlacementError> {
-        for (field, v) in [
-            ("oversampling.proposals", self.proposals),
-            ("oversampling.turns", self.turns),
+        for (field, v, range, expected) in [
+            ("oversampling.proposals", self.proposals, 1..=64, "1 ..= 64"),
+            ("oversampling.turns", self.turns, 1..=64, "1 ..= 64"),
+            ("oversampling.shifts", self.shifts, 0..=16, "0 ..= 16"),
         ] {
-            if !(1..=64).contains(&v) {
+            if !range.contains(&v) {
                 return Err(PlacementError::BadSetting {
                     field,
                     value: v as f64,
-                    expected: "1 ..= 64",
+                    expected,
                 });
             }
         }
@@ -198,17 +243,8 @@ impl LearnedPlacer {
         let vectors = self.models.proposal.propose(&object, &support, &noise)?;
         timings.proposal = t.elapsed();
         let mut proposals: Vec<Pose> = vectors.iter().map(|v| vector_to_pose(&v.map(f64::from))).collect();
-        let turns = self.oversampling.turns;
-        if turns > 1 {
-            proposals = proposals
-                .iter()
-                .flat_map(|p| {
-                    (0..turns).map(move |k| {
-                        let angle = std::f64::consts::TAU * k as f64 / turns as f64;
-                        nalgebra::UnitQuaternion::from_axis_angle(&nalgebra::Vector3::z_axis(), angle) * *p
-                    })
-                })
-                .collect();
+        if self.oversampling.factor() > 1 {
+            proposals = self.oversampling.pool(&proposals);
         }
         let support_rows: Vec<[f32; 4]> = support.centred.iter().map(|p| [p[0], p[1], p[2], 0.0]).collect();
         let check = self.overlap_check(&object, &support);
@@ -217,19 +253,24 @@ impl LearnedPlacer {
         let mut grouping_time = Duration::ZERO;
         let mut overlap_time = Duration::ZERO;
         let mut evaluations = 0;
+        let mut overlap_rejected = 0;
         let mut value = |candidates: &[Pose]| {
             let t = Instant::now();
-            let points = classifier_input(&object, &support_rows, candidates);
-            inputs_time += t.elapsed();
-            let t = Instant::now();
-            let (logits, grouping) = self.models.classifier.stable_logits_timed(&points)?;
-            classifier_time += t.elapsed();
-            grouping_time += grouping;
-            evaluations += candidates.len();
-            let t = Instant::now();
-            let scores = overlap_scored(check.as_ref(), candidates, logits);
+            let factors = overlap_factors(check.as_ref(), candidates);
             overlap_time += t.elapsed();
-            Ok::<_, PlacementError>(scores)
+            let mut classify = |live: &[Pose]| {
+                let t = Instant::now();
+                let points = classifier_input(&object, &support_rows, live);
+                inputs_time += t.elapsed();
+                let t = Instant::now();
+                let (logits, grouping) = self.models.classifier.stable_logits_timed(&points)?;
+                classifier_time += t.elapsed();
+                grouping_time += grouping;
+                evaluations += live.len();
+                Ok::<_, ModelError>(logits)
+            };
+            overlap_rejected += factors.iter().filter(|f| **f == 0.0).count();
+            Ok::<_, PlacementError>(scored_where_not_cut(candidates, &factors, &mut classify)?)
         };
         if proposals.len() > n {
             let scores = value(&proposals)?;
@@ -248,6 +289,7 @@ impl LearnedPlacer {
         timings.grouping = grouping_time;
         timings.overlap = overlap_time;
         timings.evaluations = evaluations;
+        timings.overlap_rejected = overlap_rejected;
         timings.bookkeeping = start
             .elapsed()
             .saturating_sub(timings.preprocess + timings.proposal + inputs_time + classifier_time + overlap_time);
@@ -280,13 +322,12 @@ impl LearnedPlacer {
         placements_centred: &[Pose],
     ) -> Result<Vec<f64>, ModelError> {
         let support_rows: Vec<[f32; 4]> = support.centred.iter().map(|p| [p[0], p[1], p[2], 0.0]).collect();
-        let points = classifier_input(object, &support_rows, placements_centred);
-        let logits = self.models.classifier.stable_logits(&points)?;
-        Ok(overlap_scored(
-            self.overlap_check(object, support).as_ref(),
-            placements_centred,
-            logits,
-        ))
+        let factors = overlap_factors(self.overlap_check(object, support).as_ref(), placements_centred);
+        scored_where_not_cut(placements_centred, &factors, &mut |live: &[Pose]| {
+            self.models
+                .classifier
+                .stable_logits(&classifier_input(object, &support_rows, live))
+        })
     }
 
     fn overlap_check(&self, object: &PreparedCloud, support: &PreparedCloud) -> Option<OverlapCheck> {
@@ -342,24 +383,44 @@ pub fn select_diverse(poses: &[Pose], scores: &[f64], n: usize, distinct: &(f64,
     chosen.into_iter().map(|i| poses[i]).collect()
 }
 
-/// The stable probabilities of `candidates` (centred placements) from their classifier
-/// `logits`, times the overlap factor of each when `check` is given.
-fn overlap_scored(check: Option<&OverlapCheck>, candidates: &[Pose], logits: Vec<f32>) -> Vec<f64> {
-    logits
-        .into_iter()
-        .zip(candidates)
-        .map(|(logit, pose)| {
-            let p = sigmoid(logit);
-            match check {
-                Some(check) => {
-                    p * check
-                        .surface
-                        .score_factor(&check.surface.overlap_at(&check.object, &pose.cast::<f32>()))
-                }
-                None => p,
-            }
-        })
-        .collect()
+/// The overlap check's factor of each centred candidate (1 without the check).
+fn overlap_factors(check: Option<&OverlapCheck>, candidates: &[Pose]) -> Vec<f64> {
+    match check {
+        Some(check) => candidates
+            .iter()
+            .map(|pose| {
+                check
+                    .surface
+                    .score_factor(&check.surface.overlap_at(&check.object, &pose.cast::<f32>()))
+            })
+            .collect(),
+        None => vec![1.0; candidates.len()],
+    }
+}
+
+/// Stable logits of the centred candidates handed to it.
+type Classify<'a> = dyn FnMut(&[Pose]) -> Result<Vec<f32>, ModelError> + 'a;
+
+/// The score of each candidate: `sigmoid(logit) · factor`, where `classify` gives the logits of
+/// the candidates it is handed. A candidate whose overlap `factor` is 0 scores 0 whatever the
+/// classifier would say, so it is never handed over: the check costs a fraction of a classifier
+/// evaluation, and most turned or shifted copies that cut a wall are rejected this way.
+fn scored_where_not_cut(
+    candidates: &[Pose],
+    factors: &[f64],
+    classify: &mut Classify<'_>,
+) -> Result<Vec<f64>, ModelError> {
+    let live: Vec<usize> = (0..candidates.len()).filter(|&i| factors[i] > 0.0).collect();
+    let mut scores = vec![0.0; candidates.len()];
+    if live.is_empty() {
+        return Ok(scores);
+    }
+    let poses: Vec<Pose> = live.iter().map(|&i| candidates[i]).collect();
+    let logits = classify(&poses)?;
+    for (&i, logit) in live.iter().zip(logits) {
+        scores[i] = sigmoid(logit) * factors[i];
+    }
+    Ok(scores)
 }
 
 /// The classifier rows of each candidate: the centred object moved by the candidate (mask 1),
@@ -449,24 +510,86 @@ mod tests {
     }
 
     #[test]
+    fn the_pool_holds_each_proposal_turned_and_each_turn_shifted() {
+        let p = Pose::from_parts(
+            nalgebra::Translation3::new(0.01, 0.0, 0.02),
+            nalgebra::UnitQuaternion::identity(),
+        );
+        let pool = Oversampling {
+            proposals: 1,
+            turns: 2,
+            shifts: 4,
+        };
+        let out = pool.pool(&[p]);
+        assert_eq!(out.len(), pool.factor());
+        assert_eq!(out[0], p, "the proposal itself comes first");
+        // The half turn about the support's vertical centre line, then its shifts.
+        let turned = out[5];
+        assert!((turned.translation.vector - nalgebra::Vector3::new(-0.01, 0.0, 0.02)).norm() < 1e-12);
+        assert!((turned.rotation.angle() - std::f64::consts::PI).abs() < 1e-9);
+        for (source, copies) in [(out[0], &out[1..5]), (turned, &out[6..10])] {
+            for c in copies {
+                let d = c.translation.vector - source.translation.vector;
+                assert!((d.xy().norm() - SHIFT_M).abs() < 1e-12 && d.z.abs() < 1e-12);
+                assert!(c.rotation.angle_to(&source.rotation) < 1e-12);
+            }
+        }
+    }
+
+    #[test]
+    fn a_candidate_the_overlap_check_rejects_never_reaches_the_classifier() {
+        let at = |x: f64| {
+            Pose::from_parts(
+                nalgebra::Translation3::new(x, 0.0, 0.0),
+                nalgebra::UnitQuaternion::identity(),
+            )
+        };
+        let candidates = [at(0.0), at(1.0), at(2.0), at(3.0)];
+        let factors = [1.0, 0.0, 0.5, 0.0];
+        let mut handed = Vec::new();
+        let scores = scored_where_not_cut(&candidates, &factors, &mut |live: &[Pose]| {
+            handed.extend_from_slice(live);
+            Ok(vec![0.0; live.len()])
+        })
+        .unwrap();
+        assert_eq!(handed, vec![candidates[0], candidates[2]]);
+        assert_eq!(scores, vec![0.5, 0.0, 0.25, 0.0]);
+        let mut called = false;
+        let none = scored_where_not_cut(&candidates[1..2], &factors[1..2], &mut |_: &[Pose]| {
+            called = true;
+            Ok(Vec::new())
+        })
+        .unwrap();
+        assert!(!called && none == vec![0.0]);
+    }
+
+    #[test]
     fn a_pool_is_scored_once_and_n_placements_come_back() {
         let settings = ModelSettings::default();
         let placer =
             LearnedPlacer::load(&model_dir(None), &settings, CemSettings::default()).unwrap_or_else(|e| panic!("{e}"));
         assert!(placer.overlap().is_some(), "the overlap check is on by default");
-        let pool = Oversampling { proposals: 2, turns: 3 };
+        let pool = Oversampling {
+            proposals: 2,
+            turns: 3,
+            shifts: 1,
+        };
         let placer = placer.with_oversampling(pool).unwrap();
         let n = 4;
         let (out, timings) = placer.place_timed(&query(), n, &mut seed::rng(1, "test", 0)).unwrap();
         assert_eq!(out.len(), n);
         // The pool (2 · 3 per placement) once, then CEM on the n chosen.
+        // A candidate the overlap check rejects is not handed to the classifier.
         assert_eq!(
-            timings.evaluations,
+            timings.evaluations + timings.overlap_rejected,
             n * pool.factor() + n * CemSettings::default().evaluations_per_proposal()
         );
         let again = placer.place(&query(), n, &mut seed::rng(1, "test", 0)).unwrap();
         assert_eq!(out, again, "the same seed gives the same placements");
-        let bad = Oversampling { proposals: 0, turns: 1 };
+        let bad = Oversampling {
+            proposals: 0,
+            ..Oversampling::default()
+        };
         let placer = placer.with_oversampling(Oversampling::default()).unwrap();
         assert!(matches!(
             placer.with_oversampling(bad),
@@ -501,7 +624,7 @@ mod tests {
         let (out, timings) = refined.place_timed(&q, n, &mut seed::rng(4, "test", 0)).unwrap();
         assert_eq!(out.len(), n);
         assert_eq!(
-            timings.evaluations,
+            timings.evaluations + timings.overlap_rejected,
             n * CemSettings::default().evaluations_per_proposal()
         );
         // The same seed gives the same noise, hence the same proposals (and the same draws).
