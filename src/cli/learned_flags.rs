@@ -28,6 +28,10 @@ pub struct LearnedFlags {
     /// the classifier's noise), or the `best` one (the paper's).
     #[arg(long, default_value_t = RefinedScore::default())]
     pub cem_score: RefinedScore,
+    /// Refine by CEM only the proposals whose unrefined score is at least this (0: all, the
+    /// paper's); the others keep their pose and score and cost no classifier calls.
+    #[arg(long, default_value_t = CemSettings::default().refine_above)]
+    pub cem_refine_above: f64,
 }
 
 impl LearnedFlags {
@@ -35,6 +39,7 @@ impl LearnedFlags {
     pub fn apply(&self, placer: LearnedPlacer) -> Result<LearnedPlacer, PlacementError> {
         let cem = CemSettings {
             score: self.cem_score,
+            refine_above: self.cem_refine_above,
             ..*placer.cem()
         };
         let placer = placer.with_cem(cem)?;

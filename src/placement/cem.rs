@@ -5,7 +5,7 @@
 //! selection, mean/std updates, keeping the best candidate seen and the value it reports.
 //! **Must not touch:** the networks themselves (the value comes in as a closure), files.
 //!
-//! **Main types:** [`CemSettings`], [`Refined`]; function [`refine`].
+//! **Main types:** [`CemSettings`], [`Refined`]; functions [`refine`], [`refine_scored`].
 //!
 //! The search variable of each proposal is the 6-vector `δ = [δt (m), δr (rad)]` of a correction
 //! of the proposal `(t₀, R₀)` (a centred placement `T_c`): the candidate is
@@ -18,7 +18,9 @@
 //! code injects a near-identity "elite" instead and never scores the proposal). Each proposal's
 //! result is the best candidate seen over all iterations, scored by default with the mean of every
 //! value seen for it ([`RefinedScore`]). All proposals are searched together: one
-//! value call per generation covers every proposal's population.
+//! value call per generation covers every proposal's population. A proposal scored below
+//! [`CemSettings::refine_above`] is not searched at all ([`refine_scored`] also takes values
+//! already known, as an oversampling pool's).
 
 use super::PlacementError;
 use crate::geometry::Pose;
@@ -49,6 +51,13 @@ pub struct CemSettings {
     /// What a refined placement's value is (default [`RefinedScore::Mean`]).
     #[serde(default)]
     pub score: RefinedScore,
+    /// Proposals whose unrefined value is below this are not refined: they keep their own pose
+    /// and value, and cost no draws (default 0: every proposal is refined, as the paper). With
+    /// [`RefinedScore::Mean`] a proposal scored far below the acceptance threshold is almost never
+    /// lifted over it by draws within 3 mm of it, and those few are the classifier's noise, so a
+    /// gate below the threshold saves most of CEM's classifier calls. `0 ..= 1`.
+    #[serde(default)]
+    pub refine_above: f64,
 }
 
 /// The value [`refine`] reports for a proposal's result. The placement is the best candidate
@@ -80,6 +89,7 @@ impl Default for CemSettings {
             clip_rotation: 0.003,
             min_std: 0.001,
             score: RefinedScore::default(),
+            refine_above: 0.0,
         }
     }
 }
@@ -132,6 +142,7 @@ impl CemSettings {
             ("cem.clip_translation", self.clip_translation, "0 ..= 1 m"),
             ("cem.clip_rotation", self.clip_rotation, "0 ..= 1 rad"),
             ("cem.min_std", self.min_std, "0 ..= 1"),
+            ("cem.refine_above", self.refine_above, "0 ..= 1"),
         ];
         for (field, v, expected) in lengths {
             if !(v.is_finite() && (0.0..=1.0).contains(&v)) {
@@ -141,7 +152,8 @@ impl CemSettings {
         Ok(())
     }
 
-    /// Value evaluations per proposal: the unrefined proposal plus `iterations · population`.
+    /// Value evaluations per proposal: the unrefined proposal plus `iterations · population`
+    /// (for a proposal [`CemSettings::refine_above`] lets through).
     pub fn evaluations_per_proposal(&self) -> usize {
         1 + self.iterations * self.population
     }
@@ -179,20 +191,42 @@ where
     E: From<PlacementError>,
 {
     settings.validate()?;
-    let n = proposals.len();
-    if n == 0 {
+    if proposals.is_empty() {
         return Ok(Vec::new());
     }
     let initial = value(proposals)?;
+    refine_scored(proposals, &initial, settings, rng, value)
+}
+
+/// [`refine`] of proposals whose unrefined values are already known (`initial[i]` is the value
+/// of `proposals[i]`, e.g. from scoring an oversampling pool), so they are not scored again.
+/// `value` is called once per generation; a proposal below [`CemSettings::refine_above`] draws
+/// nothing, and a generation with no proposal left to refine makes no call.
+pub fn refine_scored<E>(
+    proposals: &[Pose],
+    initial: &[f64],
+    settings: &CemSettings,
+    rng: &mut Rng,
+    mut value: impl FnMut(&[Pose]) -> Result<Vec<f64>, E>,
+) -> Result<Vec<Refined>, E>
+where
+    E: From<PlacementError>,
+{
+    settings.validate()?;
+    let n = proposals.len();
     check_len(initial.len(), n)?;
     let mut best: Vec<Refined> = proposals
         .iter()
-        .zip(&initial)
+        .zip(initial)
         .map(|(p, &v)| Refined {
             placement: *p,
             value: v,
             initial_value: v,
         })
+        .collect();
+    // A NaN value is refined rather than silently kept.
+    let live: Vec<usize> = (0..n)
+        .filter(|&i| initial[i] >= settings.refine_above || initial[i].is_nan())
         .collect();
     let (st, sr) = (settings.initial_std_translation, settings.initial_std_rotation);
     let mut mean = vec![[0.0f64; 6]; n];
@@ -210,8 +244,12 @@ where
     // Per proposal: the sum and count of every value seen, for `RefinedScore::Mean`.
     let mut seen: Vec<(f64, usize)> = initial.iter().map(|&v| (v, 1)).collect();
     for _ in 0..settings.iterations {
-        let mut deltas = Vec::with_capacity(n * m);
-        for (mu, sd) in mean.iter().zip(&std) {
+        if live.is_empty() {
+            break;
+        }
+        let mut deltas = Vec::with_capacity(live.len() * m);
+        for &i in &live {
+            let (mu, sd) = (&mean[i], &std[i]);
             for _ in 0..m {
                 let mut d = [0.0f64; 6];
                 for k in 0..6 {
@@ -224,13 +262,13 @@ where
         let candidates: Vec<Pose> = deltas
             .iter()
             .enumerate()
-            .map(|(i, d)| apply_correction(&proposals[i / m], d))
+            .map(|(j, d)| apply_correction(&proposals[live[j / m]], d))
             .collect();
         let values = value(&candidates)?;
         check_len(values.len(), candidates.len())?;
-        for i in 0..n {
-            let vals = &values[i * m..(i + 1) * m];
-            let ds = &deltas[i * m..(i + 1) * m];
+        for (slot, &i) in live.iter().enumerate() {
+            let vals = &values[slot * m..(slot + 1) * m];
+            let ds = &deltas[slot * m..(slot + 1) * m];
             seen[i].0 += vals.iter().sum::<f64>();
             seen[i].1 += m;
             // Members by decreasing value; ties (and NaN) keep draw order.
@@ -240,7 +278,7 @@ where
                 && vals[top] > best[i].value
             {
                 best[i].value = vals[top];
-                best[i].placement = candidates[i * m + top];
+                best[i].placement = candidates[slot * m + top];
             }
             let old = mean[i];
             let mut new_mean = [0.0f64; 6];
@@ -404,6 +442,82 @@ mod tests {
             assert_eq!(m.placement, b.placement);
             assert_eq!(b.value, value(&[b.placement]).unwrap()[0]);
         }
+    }
+
+    #[test]
+    fn proposals_below_the_gate_draw_nothing_and_known_values_are_not_rescored() {
+        let proposals = vec![
+            Pose::translation(0.004, 0.0, 0.0),
+            Pose::translation(0.02, 0.0, 0.0),
+            Pose::translation(0.0, 0.0, 0.0),
+        ];
+        let mut value = peaked(Vector3::zeros());
+        let initial = value(&proposals).unwrap();
+        assert!(initial[1] < 0.1 && initial[0] > 0.1, "{initial:?}");
+        let settings = CemSettings {
+            iterations: 2,
+            refine_above: 0.1,
+            ..CemSettings::default()
+        };
+        let mut seen: Vec<Vec<Pose>> = Vec::new();
+        let out = refine_scored(
+            &proposals,
+            &initial,
+            &settings,
+            &mut seed::rng(7, "test", 0),
+            |p: &[Pose]| {
+                seen.push(p.to_vec());
+                value(p)
+            },
+        )
+        .unwrap();
+        // No call for the known values; each generation draws for proposals 0 and 2 only.
+        let m = settings.population;
+        assert_eq!(seen.iter().map(Vec::len).collect::<Vec<_>>(), [2 * m, 2 * m]);
+        for generation in &seen {
+            for c in generation {
+                let near = |i: usize| (c.translation.vector - proposals[i].translation.vector).norm() < 0.01;
+                assert!(near(0) || near(2), "a draw of the gated proposal: {c:?}");
+            }
+        }
+        assert_eq!((out[1].placement, out[1].value), (proposals[1], initial[1]));
+        assert!(out[0].value != initial[0] && out[2].value != initial[2]);
+        // The gate at 0 refines everything, as `refine`, from the same draws.
+        let all = CemSettings {
+            refine_above: 0.0,
+            ..settings
+        };
+        let direct = refine(&proposals, &all, &mut seed::rng(7, "test", 0), peaked(Vector3::zeros())).unwrap();
+        let known = refine_scored(
+            &proposals,
+            &initial,
+            &all,
+            &mut seed::rng(7, "test", 0),
+            peaked(Vector3::zeros()),
+        );
+        assert_eq!(known.unwrap(), direct);
+        // Every proposal gated (the two below the peak): no call at all.
+        let none = CemSettings {
+            refine_above: 1.0,
+            ..settings
+        };
+        let out = refine_scored(
+            &proposals[..2],
+            &initial[..2],
+            &none,
+            &mut seed::rng(7, "test", 0),
+            |_: &[Pose]| Err::<Vec<f64>, _>(PlacementError::ValueCount { found: 0, expected: 0 }),
+        )
+        .unwrap();
+        assert_eq!(out.iter().map(|r| r.value).collect::<Vec<_>>(), initial[..2]);
+        let err = CemSettings {
+            refine_above: 1.5,
+            ..CemSettings::default()
+        }
+        .validate()
+        .unwrap_err()
+        .to_string();
+        assert!(err.contains("cem.refine_above") && err.contains("1.5"), "{err}");
     }
 
     #[test]

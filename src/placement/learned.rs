@@ -8,7 +8,7 @@
 //! **Main types:** [`LearnedPlacer`], [`QueryTimings`].
 
 use super::baselines::check_query;
-use super::cem::{CemSettings, refine};
+use super::cem::{CemSettings, refine, refine_scored};
 use super::models::{CLASSIFIER_ROWS, ModelError, ModelSettings, PlacementModels, sigmoid};
 use super::overlap::{IndexedObject, OverlapSettings, SupportSurface};
 use super::preprocess::{POINTS_PER_CLOUD, PreparedCloud, centred_from_world, vector_to_pose, world_from_centred};
@@ -272,11 +272,16 @@ impl LearnedPlacer {
             overlap_rejected += factors.iter().filter(|f| **f == 0.0).count();
             Ok::<_, PlacementError>(scored_where_not_cut(candidates, &factors, &mut classify)?)
         };
-        if proposals.len() > n {
+        // A pool is scored once: the chosen proposals keep their pool scores as CEM's start.
+        let refined = if proposals.len() > n {
             let scores = value(&proposals)?;
-            proposals = select_diverse(&proposals, &scores, n, &DIVERSE);
-        }
-        let refined = refine(&proposals, &self.cem, rng, value)?;
+            let chosen = select_diverse(&proposals, &scores, n, &DIVERSE);
+            let initial: Vec<f64> = chosen.iter().map(|&i| scores[i]).collect();
+            let chosen: Vec<Pose> = chosen.iter().map(|&i| proposals[i]).collect();
+            refine_scored(&chosen, &initial, &self.cem, rng, value)?
+        } else {
+            refine(&proposals, &self.cem, rng, value)?
+        };
         let out = refined
             .into_iter()
             .map(|r| ScoredPlacement {
@@ -352,9 +357,10 @@ struct OverlapCheck {
 /// [`select_diverse`]: the paper's diversity thresholds (τ1 = 0.03 m, τ2 = 30°).
 const DIVERSE: (f64, f64) = (0.03, 0.5235987755982988);
 
-/// `n` of the scored `poses`: walking them by decreasing score, first each pose farther than
-/// `distinct` (m, rad) from every one chosen, then the best of the rest; in the order chosen.
-pub fn select_diverse(poses: &[Pose], scores: &[f64], n: usize, distinct: &(f64, f64)) -> Vec<Pose> {
+/// The indices of `n` of the scored `poses`: walking them by decreasing score, first each pose
+/// farther than `distinct` (m, rad) from every one chosen, then the best of the rest; in the order
+/// chosen.
+pub fn select_diverse(poses: &[Pose], scores: &[f64], n: usize, distinct: &(f64, f64)) -> Vec<usize> {
     let mut order: Vec<usize> = (0..poses.len().min(scores.len())).collect();
     order.sort_by(|&a, &b| scores[b].total_cmp(&scores[a]));
     let mut chosen: Vec<usize> = Vec::with_capacity(n);
@@ -380,7 +386,7 @@ pub fn select_diverse(poses: &[Pose], scores: &[f64], n: usize, distinct: &(f64,
             chosen.push(i);
         }
     }
-    chosen.into_iter().map(|i| poses[i]).collect()
+    chosen
 }
 
 /// The overlap check's factor of each centred candidate (1 without the check).
@@ -500,12 +506,10 @@ mod tests {
             at(0.011, 5.0),
         ];
         let scores = [0.9, 0.95, 0.5, 0.3, 0.94];
-        let chosen = select_diverse(&poses, &scores, 3, &DIVERSE);
         // By score: 1 (0.95), then 4 and 0 are near 1, 2 is new, 3 is new.
-        assert_eq!(chosen, vec![poses[1], poses[2], poses[3]]);
+        assert_eq!(select_diverse(&poses, &scores, 3, &DIVERSE), [1, 2, 3]);
         // Asked for more than there are distinct ones: the best duplicates fill in, by score.
-        let chosen = select_diverse(&poses, &scores, 5, &DIVERSE);
-        assert_eq!(chosen, vec![poses[1], poses[2], poses[3], poses[4], poses[0]]);
+        assert_eq!(select_diverse(&poses, &scores, 5, &DIVERSE), [1, 2, 3, 4, 0]);
         assert!(select_diverse(&poses, &scores, 0, &DIVERSE).is_empty());
     }
 
@@ -578,11 +582,13 @@ mod tests {
         let n = 4;
         let (out, timings) = placer.place_timed(&query(), n, &mut seed::rng(1, "test", 0)).unwrap();
         assert_eq!(out.len(), n);
-        // The pool (2 · 3 per placement) once, then CEM on the n chosen.
-        // A candidate the overlap check rejects is not handed to the classifier.
+        // The pool (2 · 3 · 2 per placement) once, then CEM's draws for the n chosen, which keep
+        // their pool scores. A candidate the overlap check rejects is not handed to the
+        // classifier.
+        let cem = CemSettings::default();
         assert_eq!(
             timings.evaluations + timings.overlap_rejected,
-            n * pool.factor() + n * CemSettings::default().evaluations_per_proposal()
+            n * pool.factor() + n * cem.iterations * cem.population
         );
         let again = placer.place(&query(), n, &mut seed::rng(1, "test", 0)).unwrap();
         assert_eq!(out, again, "the same seed gives the same placements");
