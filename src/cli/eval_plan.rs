@@ -95,6 +95,7 @@ pub fn run(args: EvalPlanArgs) -> anyhow::Result<()> {
         proposals: args.proposals,
         turned_rests_per_support: args.placement.turned_rests,
         start_grasps_per_object: args.placement.start_grasps,
+        turn_grasps: args.placement.turn_grasps,
         share_table_queries: !args.placement.query_every_patch,
         max_steps: args.max_steps,
         time_budget_s: args.time_budget,
@@ -190,6 +191,7 @@ pub fn run(args: EvalPlanArgs) -> anyhow::Result<()> {
         "proposals": args.proposals,
         "turned_rests": args.placement.turned_rests,
         "start_grasps": args.placement.start_grasps,
+        "turn_grasps": args.placement.turn_grasps,
         "query_every_patch": args.placement.query_every_patch,
         "cem_iterations": args.cem_iterations,
         "max_steps": args.max_steps,
@@ -201,7 +203,7 @@ pub fn run(args: EvalPlanArgs) -> anyhow::Result<()> {
     });
     let report = PlanSuiteReport::new(&searches, outcomes, protocol);
     let command = format!(
-        "regrasp eval plan --problems {} --seed {} --split {} --kinds {} --searches {} --proposals {} --turned-rests {} --start-grasps {}{} --cem-iterations {} --max-steps {} --time-budget {} --trials {} --backend {} --jobs {} --out {}",
+        "regrasp eval plan --problems {} --seed {} --split {} --kinds {} --searches {} --proposals {} --turned-rests {} --start-grasps {} --turn-grasps {}{} --cem-iterations {} --max-steps {} --time-budget {} --trials {} --backend {} --jobs {} --out {}",
         args.problems,
         args.seed,
         args.split,
@@ -210,6 +212,7 @@ pub fn run(args: EvalPlanArgs) -> anyhow::Result<()> {
         args.proposals,
         args.placement.turned_rests,
         args.placement.start_grasps,
+        args.placement.turn_grasps,
         if args.placement.query_every_patch {
             " --query-every-patch"
         } else {

@@ -14,4 +14,8 @@ pub struct PlacementFlags {
     /// Grasps synthesised where a resting object was observed, merged into its grasps (0: none).
     #[arg(long, default_value_t = PlannerSettings::default().start_grasps_per_object)]
     pub start_grasps: usize,
+    /// Grasps chosen from above at both ends for a move that turns an object over, tried when
+    /// none of its list makes the move (0: none).
+    #[arg(long, default_value_t = PlannerSettings::default().turn_grasps)]
+    pub turn_grasps: usize,
 }

@@ -26,7 +26,8 @@ use nalgebra::{Matrix3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3
 
 pub use antipodal::{ContactPair, approach_directions, contact_pairs};
 pub use validity::{
-    GraspContext, GraspRejection, ReachedGrasp, Stage, Synthesis, check_grasp, is_valid, object_grasps, synthesize,
+    GraspContext, GraspRejection, ReachedGrasp, Stage, Synthesis, TurnGrasps, check_grasp, is_valid, object_grasps,
+    synthesize,
 };
 
 /// A two-finger grasp in the object frame: the two contact points `p` and `q` (m) and the unit

@@ -455,6 +455,86 @@ pub fn object_grasps(
     Ok(out)
 }
 
+/// An object's contact pairs, found once where it was observed, from which grasps are drawn for
+/// moves that turn it over ([`TurnGrasps::for_turn`]).
+pub struct TurnGrasps {
+    prepared: PreparedCloud,
+    pairs: Vec<super::ContactPair>,
+}
+
+impl std::fmt::Debug for TurnGrasps {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("TurnGrasps").field("pairs", &self.pairs.len()).finish()
+    }
+}
+
+impl TurnGrasps {
+    /// The pairs of the object's cloud (world frame) at `object_in_world`, as [`synthesize`]
+    /// finds them there (the table of `scene` sets the footprint pinches).
+    pub fn new(
+        cloud_in_world: &PointCloud,
+        object_in_world: &Pose,
+        context: &GraspContext,
+        scene: &CollisionScene,
+    ) -> Result<TurnGrasps, GraspError> {
+        let (prepared, pairs, _) = prepare_pairs(cloud_in_world, object_in_world, context, scene)?;
+        Ok(TurnGrasps { prepared, pairs })
+    }
+
+    /// At most `n` grasps (object frame) for moving the object from the pose `from` to the pose
+    /// `to` (both object in world) when the move turns it: the hand comes from above at both
+    /// ends, so an approach is rated by the worse of its two angles to straight down, and none
+    /// more than `max_tilt` (rad) off at either end is kept. A turn of 90° about the contact line
+    /// is made with approaches 45° off vertical at both ends, which grasps spread every 90°
+    /// around the contact line rarely include. Per pair (best first) the passing approach nearest
+    /// the bisector of the two downs, its own cloud swept as [`synthesize`] sweeps it; one grasp
+    /// per pair. Reach and collision at each end are the caller's ([`check_grasp`]).
+    pub fn for_turn(&self, context: &GraspContext, from: &Pose, to: &Pose, n: usize, max_tilt: f64) -> Vec<Grasp> {
+        let down_from = from.rotation.inverse() * -Vector3::z();
+        let down_to = to.rotation.inverse() * -Vector3::z();
+        // Nothing comes from above at both ends of a half turn.
+        let Some(bisector) = (down_from + down_to).try_normalize(1e-6) else {
+            return Vec::new();
+        };
+        let min_cos = max_tilt.cos();
+        let worst = |d: &Vector3<f64>| d.dot(&down_from).min(d.dot(&down_to));
+        let mut record = Synthesis {
+            grasps: Vec::new(),
+            pairs: self.pairs.len(),
+            pairs_checked: 0,
+            candidates_checked: 0,
+            rejections: Rejections::default(),
+        };
+        let mut out = Vec::new();
+        for pair in &self.pairs {
+            if out.len() >= n {
+                break;
+            }
+            let Some(u) = (pair.q - pair.p).try_normalize(1e-12) else {
+                continue;
+            };
+            // The best approach of this pair is the bisector's part across the contact line.
+            if u.dot(&bisector).abs() > (1.0 - min_cos * min_cos).sqrt() {
+                continue;
+            }
+            let directions: Vec<(Vector3<f64>, f64)> =
+                approach_directions(&pair.p, &pair.q, &bisector, context.settings.approaches)
+                    .into_iter()
+                    .map(|(d, _)| (d, worst(&d)))
+                    .filter(|(_, w)| *w >= min_cos)
+                    .collect();
+            record.pairs_checked += 1;
+            let swept = swept_directions(&self.prepared, pair, context, directions, &mut record);
+            if let Some((grasp, depths)) = swept.into_iter().next()
+                && let Some(&depth) = depths.first()
+            {
+                out.push(Grasp { depth, ..grasp });
+            }
+        }
+        out
+    }
+}
+
 /// The prepared cloud (object frame), its pairs (antipodal and footprint pinches, best first, at
 /// most `max_pairs`) and the world's down in the object frame.
 fn prepare_pairs(
@@ -494,9 +574,10 @@ fn prepare_pairs(
     Ok((prepared, pairs, down_in_object))
 }
 
-/// The approach directions of `pair` (closest to `down` first) whose hand sweep misses the
-/// object's own cloud at one depth at least, each as a grasp (depth 0) with the depths that
-/// pass, in the order to try; counts the candidates and the own-cloud rejections in `record`.
+/// The approach directions of `pair` (closest to `down` first, of `settings.approaches` about the
+/// contact line) whose hand sweep misses the object's own cloud at one depth at least, each as a
+/// grasp (depth 0) with the depths that pass, in the order to try; counts the candidates and the
+/// own-cloud rejections in `record`.
 fn swept_candidates(
     prepared: &PreparedCloud,
     pair: &super::ContactPair,
@@ -504,8 +585,20 @@ fn swept_candidates(
     down: &Vector3<f64>,
     record: &mut Synthesis,
 ) -> Vec<(Grasp, Vec<f64>)> {
+    let directions = approach_directions(&pair.p, &pair.q, down, context.settings.approaches);
+    swept_directions(prepared, pair, context, directions, record)
+}
+
+/// [`swept_candidates`] over given `directions` of `pair` (unit, across the contact line), each
+/// with the cosine its grasp's quality rewards.
+fn swept_directions(
+    prepared: &PreparedCloud,
+    pair: &super::ContactPair,
+    context: &GraspContext,
+    directions: Vec<(Vector3<f64>, f64)>,
+    record: &mut Synthesis,
+) -> Vec<(Grasp, Vec<f64>)> {
     let settings = &context.settings;
-    let directions = approach_directions(&pair.p, &pair.q, down, settings.approaches);
     let (Some(&(a0, _)), Some(u)) = (directions.first(), (pair.q - pair.p).try_normalize(1e-12)) else {
         return Vec::new();
     };
@@ -680,6 +773,43 @@ mod tests {
         assert!((best.width() - 0.03).abs() < 0.006, "{best:?}");
         assert!(best.approach.z < -0.9, "from above: {best:?}");
         assert!(s.grasps.windows(2).all(|w| w[0].quality >= w[1].quality));
+    }
+
+    #[test]
+    fn turn_grasps_come_from_above_at_both_ends_of_a_quarter_turn() {
+        // The 0.03 × 0.10 × 0.06 box, then turned a quarter about its x axis onto its long side.
+        let from = Pose::translation(0.05, 0.02, 0.03);
+        let to = Pose::from_parts(
+            nalgebra::Translation3::new(0.05, 0.02, 0.015),
+            nalgebra::UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::FRAC_PI_2),
+        );
+        let cloud = box_cloud([0.015, 0.05, 0.03], 0.004).transformed(&from, Frame::world());
+        let ctx = context();
+        let turns = TurnGrasps::new(&cloud, &from, &ctx, &table()).unwrap();
+        let max_tilt = 60f64.to_radians();
+        let grasps = turns.for_turn(&ctx, &from, &to, 6, max_tilt);
+        assert!(!grasps.is_empty() && grasps.len() <= 6, "{grasps:?}");
+        let down = |pose: &Pose| pose.rotation.inverse() * -Vector3::z();
+        for (i, g) in grasps.iter().enumerate() {
+            let u = (g.q - g.p).normalize();
+            assert!(g.approach.dot(&u).abs() < 1e-9, "{g:?}");
+            // Only a pair across the turn axis keeps a grasp from above at both ends.
+            assert!(u.x.abs() > 0.9, "{g:?}");
+            for pose in [&from, &to] {
+                assert!(g.approach.dot(&down(pose)) >= max_tilt.cos() - 1e-9, "{g:?}");
+            }
+            assert!(grasps[..i].iter().all(|o| (o.p, o.q) != (g.p, g.q)), "one per pair");
+        }
+        // About 45° off vertical at both ends: the bisector of the two downs.
+        let best = grasps[0];
+        let bisector = (down(&from) + down(&to)).normalize();
+        assert!(best.approach.dot(&bisector) > 10f64.to_radians().cos(), "{best:?}");
+        // Nothing comes from above at both ends of a half turn.
+        let flipped = Pose::from_parts(
+            nalgebra::Translation3::new(0.05, 0.02, 0.03),
+            nalgebra::UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI),
+        );
+        assert!(turns.for_turn(&ctx, &from, &flipped, 6, max_tilt).is_empty());
     }
 
     #[test]

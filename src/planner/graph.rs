@@ -13,15 +13,18 @@
 use super::PlanError;
 use super::problem::{Problem, Start};
 use crate::geometry::{Frame, PointCloud, Pose};
-use crate::grasp::{Grasp, GraspContext, GraspRejection, ReachedGrasp, check_grasp, object_grasps, synthesize};
+use crate::grasp::{
+    Grasp, GraspContext, GraspRejection, ReachedGrasp, TurnGrasps, check_grasp, object_grasps, synthesize,
+};
 use crate::placement::{PlacementQuery, Placer, ScoredPlacement, rests};
 use crate::robot::Joints;
 use crate::robot::collision::{CheckOptions, Support as HeldSupport};
 use crate::robot::obstacles::{CollisionScene, HeldObject, Obstacle, ObstacleSettings};
 use crate::seed;
-use nalgebra::Point3;
+use nalgebra::{Point3, Vector3};
 use std::cell::RefCell;
 use std::collections::HashMap;
+use std::rc::Rc;
 use std::time::Instant;
 
 /// Parameters of the planner. Lengths in metres.
@@ -45,6 +48,14 @@ pub struct PlannerSettings {
     pub grasps_per_object: usize,
     /// Approach directions kept per contact pair, spread around the contact line. Default 4.
     pub approaches_per_pair: usize,
+    /// Grasps chosen for a move that turns the object over (its up direction by at least
+    /// `min_rest_turn_deg`), tried when none of the object's list makes the move
+    /// ([`TurnGrasps::for_turn`]: from above at both ends, one per contact pair). Default 8
+    /// (0: none).
+    pub turn_grasps: usize,
+    /// Most a turn grasp's approach may be off straight down at either end of the move, deg.
+    /// Default 60 (a 90° turn needs 45°, a 120° one 60°); valid (0, 90].
+    pub max_turn_grasp_tilt_deg: f64,
     /// Grasps of a resting object that pass every check where it was observed (synthesised
     /// there on the bare table), merged with the spread ones in quality order. Default 0: on
     /// the train suite they found one more turn-over plan, whose pick slipped in physics, and
@@ -93,6 +104,8 @@ impl Default for PlannerSettings {
             min_rest_turn_deg: 30.0,
             grasps_per_object: 32,
             approaches_per_pair: 4,
+            turn_grasps: 8,
+            max_turn_grasp_tilt_deg: 60.0,
             start_grasps_per_object: 0,
             share_table_queries: true,
             table_regions: vec![[0.0, 0.0], [0.0, 0.18], [0.0, -0.18]],
@@ -136,6 +149,13 @@ impl PlannerSettings {
         }
         if self.approaches_per_pair == 0 {
             return Err(bad("approaches_per_pair", 0.0, ">= 1"));
+        }
+        if !(self.max_turn_grasp_tilt_deg > 0.0 && self.max_turn_grasp_tilt_deg <= 90.0) {
+            return Err(bad(
+                "max_turn_grasp_tilt_deg",
+                self.max_turn_grasp_tilt_deg,
+                "0 < value <= 90 deg",
+            ));
         }
         if !(self.table_patch > 0.0 && self.table_patch <= 2.0) {
             return Err(bad("table_patch", self.table_patch, "0 < value <= 2 m"));
@@ -237,6 +257,8 @@ pub struct Counters {
     pub edges_checked: usize,
     /// Edges found valid.
     pub edges_valid: usize,
+    /// Of which: made by a grasp chosen for the turn ([`PlannerSettings::turn_grasps`]).
+    pub turn_edges: usize,
     /// Candidate edges refused, by the first rejection of the place (`gripper`, `arm`, ...).
     pub edge_rejections: std::collections::BTreeMap<String, usize>,
     /// Goal tests run.
@@ -315,6 +337,7 @@ pub struct Planner<'a> {
     poses: RefCell<Vec<Vec<Pose>>>,
     obstacles: RefCell<HashMap<(usize, PoseId), Obstacle>>,
     grasps: RefCell<HashMap<usize, Vec<Grasp>>>,
+    turn_grasps: RefCell<HashMap<usize, Rc<TurnGrasps>>>,
     held: RefCell<HashMap<usize, HeldObject>>,
     placements: RefCell<HashMap<PlacementKey, Vec<(PoseId, f64)>>>,
     turned: RefCell<HashMap<usize, Vec<TurnedRest>>>,
@@ -341,6 +364,7 @@ impl<'a> Planner<'a> {
             poses: RefCell::new(poses),
             obstacles: RefCell::new(HashMap::new()),
             grasps: RefCell::new(HashMap::new()),
+            turn_grasps: RefCell::new(HashMap::new()),
             held: RefCell::new(HashMap::new()),
             placements: RefCell::new(HashMap::new()),
             turned: RefCell::new(HashMap::new()),
@@ -834,43 +858,112 @@ impl<'a> Planner<'a> {
         for &(to, score) in placements {
             // The hand lets go a little above the predicted pose; the object drops onto it.
             let pose = Pose::translation(0.0, 0.0, self.settings.release_height) * self.pose(k, to);
-            for (g, pick) in grasps.iter().zip(&picks) {
-                if !in_hand && pick.is_none() {
-                    continue;
-                }
-                self.counters.borrow_mut().edges_checked += 1;
-                let place = match self.check_place(g, &held, &pose, &scene, support) {
-                    Ok(place) => place,
-                    Err(r) => {
-                        let mut counters = self.counters.borrow_mut();
-                        *counters
-                            .edge_rejections
-                            .entry(rejection_name(&r).to_string())
-                            .or_default() += 1;
-                        continue;
-                    }
-                };
-                self.counters.borrow_mut().edges_valid += 1;
-                let mut next = node.clone();
-                next.poses[k] = to;
-                next.supports[k] = support;
-                if in_hand {
-                    next.in_hand = false;
-                }
-                let edge = Edge {
-                    object: k,
-                    grasp: *g,
-                    to,
-                    support,
-                    pick: *pick,
-                    place,
-                    score,
-                };
-                out.push((edge, next));
-                break;
+            let mut found = grasps
+                .iter()
+                .zip(&picks)
+                .filter(|(_, pick)| in_hand || pick.is_some())
+                .find_map(|(g, pick)| Some((*g, *pick, self.checked_place(g, &held, &pose, &scene, support)?)));
+            // A move that turns the object over may need a grasp that comes from above at both
+            // ends, which the object's list rarely holds.
+            if found.is_none() && !in_hand && self.turns_over(&from, &pose) {
+                found = self.turn_grasps_between(k, &from, &pose)?.into_iter().find_map(|g| {
+                    let pick = check_grasp(&g, &from, &scene, self.context, None).ok()?;
+                    let place = self.checked_place(&g, &held, &pose, &scene, support)?;
+                    self.counters.borrow_mut().turn_edges += 1;
+                    Some((g, Some(pick), place))
+                });
             }
+            let Some((grasp, pick, place)) = found else {
+                continue;
+            };
+            self.counters.borrow_mut().edges_valid += 1;
+            let mut next = node.clone();
+            next.poses[k] = to;
+            next.supports[k] = support;
+            if in_hand {
+                next.in_hand = false;
+            }
+            let edge = Edge {
+                object: k,
+                grasp,
+                to,
+                support,
+                pick,
+                place,
+                score,
+            };
+            out.push((edge, next));
         }
         Ok(out)
+    }
+
+    /// [`Planner::check_place`], counted: the place, or `None` with its rejection tallied.
+    fn checked_place(
+        &self,
+        grasp: &Grasp,
+        held: &HeldObject,
+        pose: &Pose,
+        scene: &CollisionScene,
+        support: Support,
+    ) -> Option<ReachedGrasp> {
+        self.counters.borrow_mut().edges_checked += 1;
+        match self.check_place(grasp, held, pose, scene, support) {
+            Ok(place) => Some(place),
+            Err(r) => {
+                *self
+                    .counters
+                    .borrow_mut()
+                    .edge_rejections
+                    .entry(rejection_name(&r).to_string())
+                    .or_default() += 1;
+                None
+            }
+        }
+    }
+
+    /// Whether moving an object from `from` to `to` turns its up direction by at least
+    /// [`PlannerSettings::min_rest_turn_deg`].
+    fn turns_over(&self, from: &Pose, to: &Pose) -> bool {
+        let up_from = from.rotation.inverse() * Vector3::z();
+        let up_to = to.rotation.inverse() * Vector3::z();
+        up_from.angle(&up_to) >= self.settings.min_rest_turn_deg.to_radians()
+    }
+
+    /// The grasps of object `k` for moving it from `from` to `to` when the move turns it over
+    /// ([`PlannerSettings::turn_grasps`]); its pairs are found once, where it was observed.
+    fn turn_grasps_between(&self, k: usize, from: &Pose, to: &Pose) -> Result<Vec<Grasp>, PlanError> {
+        if self.settings.turn_grasps == 0 {
+            return Ok(Vec::new());
+        }
+        let cached = self.turn_grasps.borrow().get(&k).cloned();
+        let pairs = match cached {
+            Some(pairs) => pairs,
+            None => {
+                let started = Instant::now();
+                let object = &self.problem.objects[k];
+                let pose = self.problem.initial.poses[k];
+                let table = CollisionScene {
+                    table_height: self.problem.table_height,
+                    ..CollisionScene::default()
+                };
+                let pairs = TurnGrasps::new(&object.cloud_at(&pose), &pose, self.context, &table)
+                    .map(Rc::new)
+                    .map_err(|source| PlanError::Grasp {
+                        object: object.id.clone(),
+                        source: Box::new(source),
+                    })?;
+                self.turn_grasps.borrow_mut().insert(k, pairs.clone());
+                self.counters.borrow_mut().grasp_synthesis_s += started.elapsed().as_secs_f64();
+                pairs
+            }
+        };
+        Ok(pairs.for_turn(
+            self.context,
+            from,
+            to,
+            self.settings.turn_grasps,
+            self.settings.max_turn_grasp_tilt_deg.to_radians(),
+        ))
     }
 
     /// Object `k`'s volume as held (object frame), built from its cloud once.

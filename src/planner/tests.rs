@@ -286,6 +286,44 @@ fn turned_rests_let_a_placer_that_keeps_the_face_up_turn_the_box_over() {
 }
 
 #[test]
+fn grasps_chosen_for_the_turn_turn_the_box_over_when_the_list_has_none() {
+    let (observation, task) = held_box_to_grasp_from_below();
+    let context = GraspContext::default_2f85();
+    // One approach per pair, the one nearest straight down where the box was observed: a
+    // quarter turn leaves each of them horizontal.
+    let plan_with = |turn_grasps: usize| {
+        let settings = PlannerSettings {
+            approaches_per_pair: 1,
+            turn_grasps,
+            ..settings()
+        };
+        let problem = Problem::new(&observation, &task, context.max_width()).unwrap();
+        let planner = Planner::new(problem, settings, &UprightPlacer, &context).unwrap();
+        plan::plan(&planner, SearchKind::BestFirst).unwrap()
+    };
+    let (plan, stats) = plan_with(0);
+    assert!(plan.is_err(), "{plan:?}; {stats:?}");
+    assert_eq!(stats.counters.turn_edges, 0);
+    let (plan, stats) = plan_with(PlannerSettings::default().turn_grasps);
+    let plan = plan.unwrap_or_else(|e| panic!("{e}; {stats:?}"));
+    assert!(stats.counters.turn_edges > 0, "{stats:?}");
+    let table = CollisionScene::default();
+    for (i, step) in plan.steps.iter().enumerate().skip(1) {
+        for (end, pose) in [("pick", &step.from), ("place", &step.to)] {
+            assert!(
+                check_grasp(&step.grasp, pose, &table, &context, None).is_ok(),
+                "step {i} {end}"
+            );
+        }
+    }
+    let last = plan.steps.last().map(|s| s.to).unwrap();
+    assert!(
+        (last.rotation * Vector3::z()).z < -0.99,
+        "upside down at the end: {last:?}"
+    );
+}
+
+#[test]
 fn one_table_query_serves_every_patch() {
     let (observation, g0) = held_box();
     let task = Task {
