@@ -4,7 +4,10 @@
 //! Models come from `$REGRASP_MODELS`, else the crate's `models/`. Before timing, the bench prints
 //! where one query's time goes (median of a few queries): preprocessing, proposal network,
 //! classifier input assembly, classifier (and of it the kNN grouping, thread time), CEM
-//! bookkeeping, overlap check. The query is also timed without the overlap check and with the CLI's
+//! bookkeeping, overlap check. A rendered spoon-and-mug query is timed beside the synthetic rod
+//! (on the rod no proposal passes CEM's gate, so only the scene query shows CEM's cost). The rod
+//! query is also timed without the overlap check, with CEM for
+//! every proposal (the paper's; the default skips those scored below 0.5), and with the CLI's
 //! default oversampling pool (2 × 11). tract runs twice: with the classifier planned for its fixed batch (the default)
 //! and, as the baseline, with a symbolic batch. The kNN grouping of one candidate and the classifier graph alone (neighbours
 //! given) are benched separately.
@@ -51,6 +54,31 @@ fn query() -> PlacementQuery {
         object: PointCloud::new(Frame::world(), object),
         support: PointCloud::new(Frame::world(), support),
     }
+}
+
+/// A rendered query as the placement benchmark builds them: a train-split spoon and mug, each
+/// rendered alone in its resting pose from the three cameras of the shipped `spoon-in-mug`
+/// scene (noise on, seeded), the partial clouds fused over the views. Unlike the rod's, many of
+/// its proposals score above CEM's gate.
+fn scene_query() -> PlacementQuery {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("config/scenes/spoon-in-mug.toml");
+    let text = std::fs::read_to_string(&path).expect("shipped scene reads");
+    let scene = regrasp::sim::scene::Scene::parse(&text.replace("split = \"test\"", "split = \"train\""), &path)
+        .expect("shipped scene is valid");
+    let shapes = scene.build_shapes().expect("shipped scene's shapes build");
+    let cameras: Vec<_> = scene.cameras.iter().map(|c| c.camera_in_world).collect();
+    let camera = regrasp::sim::camera::DepthCamera::d435();
+    let mut rng = regrasp::seed::rng(0, "bench-placement-scene", 0);
+    let mut alone = |id: &str| {
+        let i = scene.objects.iter().position(|o| o.id == id).expect("scene object");
+        let posed = [(&shapes[i], regrasp::geometry::Pose::identity())];
+        let clouds = regrasp::sim::camera::render_object_clouds(&posed, scene.table, &cameras, &camera, &mut rng)
+            .expect("shipped shapes render");
+        clouds.into_iter().next().expect("one cloud per object")
+    };
+    let object = alone("spoon");
+    let support = alone("mug");
+    PlacementQuery { object, support }
 }
 
 fn load(label: &str, settings: &ModelSettings) -> Option<LearnedPlacer> {
@@ -122,6 +150,36 @@ fn bench_backend(c: &mut Criterion, label: &str, settings: ModelSettings) {
                 .expect("bench query runs")
         })
     });
+    // The rendered spoon and mug, with the default CEM gate and with every proposal refined.
+    let scene = scene_query();
+    for (name, refine_above) in [
+        ("query/128-spoon-in-mug", None),
+        ("query/128-spoon-in-mug-cem-every-proposal", Some(0.0)),
+    ] {
+        let Some(placer) = load(label, &settings) else { continue };
+        let cem = CemSettings {
+            refine_above: refine_above.unwrap_or(placer.cem().refine_above),
+            ..*placer.cem()
+        };
+        let placer = placer.with_cem(cem).expect("valid CEM settings");
+        let t = breakdown(&placer, &scene, 5);
+        eprintln!(
+            "placement/{label}/{name}: {} classifier evaluations, {} rejected by the overlap check; classifier {:.1} ms, overlap check {:.1} ms",
+            t.evaluations,
+            t.overlap_rejected,
+            ms(t.classifier),
+            ms(t.overlap)
+        );
+        group.bench_function(name, |b| {
+            let mut i = 0u64;
+            b.iter(|| {
+                i += 1;
+                placer
+                    .place(black_box(&scene), 128, &mut regrasp::seed::rng(2, "bench", i))
+                    .expect("bench query runs")
+            })
+        });
+    }
     // The same query without the overlap check (the paper's method), and with the pool the
     // CLI uses: ratios against `query/128` in one process.
     if let Some(plain) = load(label, &settings) {
@@ -131,6 +189,29 @@ fn bench_backend(c: &mut Criterion, label: &str, settings: ModelSettings) {
             b.iter(|| {
                 i += 1;
                 plain
+                    .place(black_box(&q), 128, &mut regrasp::seed::rng(2, "bench", i))
+                    .expect("bench query runs")
+            })
+        });
+    }
+    // CEM for every proposal, as the paper (the default skips those scored below 0.5 unrefined,
+    // `CemSettings::refine_above`).
+    if let Some(every) = load(label, &settings) {
+        let cem = CemSettings {
+            refine_above: 0.0,
+            ..*every.cem()
+        };
+        let every = every.with_cem(cem).expect("valid CEM settings");
+        let t = breakdown(&every, &q, 5);
+        eprintln!(
+            "placement/{label}: CEM for every proposal: {} classifier evaluations, {} rejected by the overlap check",
+            t.evaluations, t.overlap_rejected
+        );
+        group.bench_function("query/128-cem-every-proposal", |b| {
+            let mut i = 0u64;
+            b.iter(|| {
+                i += 1;
+                every
                     .place(black_box(&q), 128, &mut regrasp::seed::rng(2, "bench", i))
                     .expect("bench query runs")
             })

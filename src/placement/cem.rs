@@ -52,10 +52,12 @@ pub struct CemSettings {
     #[serde(default)]
     pub score: RefinedScore,
     /// Proposals whose unrefined value is below this are not refined: they keep their own pose
-    /// and value, and cost no draws (default 0: every proposal is refined, as the paper). With
-    /// [`RefinedScore::Mean`] a proposal scored far below the acceptance threshold is almost never
-    /// lifted over it by draws within 3 mm of it, and those few are the classifier's noise, so a
-    /// gate below the threshold saves most of CEM's classifier calls. `0 ..= 1`.
+    /// and value, and cost no draws (default 0.5; 0: every proposal is refined, as the paper).
+    /// With [`RefinedScore::Mean`] a proposal at 0.5 passes the 0.8 threshold only if its four
+    /// draws within 3 mm of it average 0.875, which is the classifier's noise rather than a better
+    /// placement; the gate saves their classifier calls. On the train split's validation items
+    /// gates of 0, 0.3 and 0.5 gave the same figures within one placement of the single-pair
+    /// categories (`docs/placement.md`). `0 ..= 1`.
     #[serde(default)]
     pub refine_above: f64,
 }
@@ -89,7 +91,7 @@ impl Default for CemSettings {
             clip_rotation: 0.003,
             min_std: 0.001,
             score: RefinedScore::default(),
-            refine_above: 0.0,
+            refine_above: 0.5,
         }
     }
 }
@@ -346,6 +348,7 @@ mod tests {
             elites: 4,
             clip_translation: 0.01,
             score: RefinedScore::Best,
+            refine_above: 0.0,
             ..CemSettings::default()
         };
         let mut calls = Vec::new();

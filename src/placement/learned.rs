@@ -570,8 +570,11 @@ mod tests {
     #[test]
     fn a_pool_is_scored_once_and_n_placements_come_back() {
         let settings = ModelSettings::default();
-        let placer =
-            LearnedPlacer::load(&model_dir(None), &settings, CemSettings::default()).unwrap_or_else(|e| panic!("{e}"));
+        let cem = CemSettings {
+            refine_above: 0.0,
+            ..CemSettings::default()
+        };
+        let placer = LearnedPlacer::load(&model_dir(None), &settings, cem).unwrap_or_else(|e| panic!("{e}"));
         assert!(placer.overlap().is_some(), "the overlap check is on by default");
         let pool = Oversampling {
             proposals: 2,
@@ -583,9 +586,8 @@ mod tests {
         let (out, timings) = placer.place_timed(&query(), n, &mut seed::rng(1, "test", 0)).unwrap();
         assert_eq!(out.len(), n);
         // The pool (2 · 3 · 2 per placement) once, then CEM's draws for the n chosen, which keep
-        // their pool scores. A candidate the overlap check rejects is not handed to the
-        // classifier.
-        let cem = CemSettings::default();
+        // their pool scores (every one refined here). A candidate the overlap check rejects is
+        // not handed to the classifier.
         assert_eq!(
             timings.evaluations + timings.overlap_rejected,
             n * pool.factor() + n * cem.iterations * cem.population
@@ -610,21 +612,18 @@ mod tests {
     fn scores_are_the_classifiers_and_refinement_never_lowers_them() {
         let settings = ModelSettings::default();
         let dir = model_dir(None);
-        let best = CemSettings {
-            score: RefinedScore::Best,
+        // Every proposal refined (no gate), so the draws of the three placers line up.
+        let all = CemSettings {
+            refine_above: 0.0,
             ..CemSettings::default()
         };
+        let best = CemSettings {
+            score: RefinedScore::Best,
+            ..all
+        };
         let refined = LearnedPlacer::load(&dir, &settings, best).unwrap_or_else(|e| panic!("{e}"));
-        let mean = LearnedPlacer::load(&dir, &settings, CemSettings::default()).unwrap();
-        let unrefined = LearnedPlacer::load(
-            &dir,
-            &settings,
-            CemSettings {
-                iterations: 0,
-                ..CemSettings::default()
-            },
-        )
-        .unwrap();
+        let mean = LearnedPlacer::load(&dir, &settings, all).unwrap();
+        let unrefined = LearnedPlacer::load(&dir, &settings, CemSettings { iterations: 0, ..all }).unwrap();
         let q = query();
         let n = 6;
         let (out, timings) = refined.place_timed(&q, n, &mut seed::rng(4, "test", 0)).unwrap();
