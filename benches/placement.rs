@@ -5,10 +5,9 @@
 //! where one query's time goes (median of a few queries): preprocessing, proposal network,
 //! classifier input assembly, classifier (and of it the kNN grouping, thread time), CEM
 //! bookkeeping, overlap check. A rendered spoon-and-mug query is timed beside the synthetic rod
-//! (on the rod no proposal passes CEM's gate, so only the scene query shows CEM's cost). The rod
-//! query is also timed without the overlap check, with CEM for
-//! every proposal (the paper's; the default skips those scored below 0.5), and with the CLI's
-//! default oversampling pool (2 × 11). tract runs twice: with the classifier planned for its fixed batch (the default)
+//! (on the rod no proposal passes CEM's gate, so only the scene query shows CEM's cost), each
+//! with the default gate and with CEM for every proposal (the paper's). The rod query is also
+//! timed without the overlap check and with the CLI's default oversampling pool (2 × 11). tract runs twice: with the classifier planned for its fixed batch (the default)
 //! and, as the baseline, with a symbolic batch. The kNN grouping of one candidate and the classifier graph alone (neighbours
 //! given) are benched separately.
 
@@ -153,12 +152,12 @@ fn bench_backend(c: &mut Criterion, label: &str, settings: ModelSettings) {
     // The rendered spoon and mug, with the default CEM gate and with every proposal refined.
     let scene = scene_query();
     for (name, refine_above) in [
-        ("query/128-spoon-in-mug", None),
-        ("query/128-spoon-in-mug-cem-every-proposal", Some(0.0)),
+        ("query/128-spoon-in-mug", CemSettings::default().refine_above),
+        ("query/128-spoon-in-mug-cem-every-proposal", 0.0),
     ] {
         let Some(placer) = load(label, &settings) else { continue };
         let cem = CemSettings {
-            refine_above: refine_above.unwrap_or(placer.cem().refine_above),
+            refine_above,
             ..*placer.cem()
         };
         let placer = placer.with_cem(cem).expect("valid CEM settings");
