@@ -35,6 +35,9 @@ fn a_one_problem_suite_is_planned_verified_reported_and_replayable() {
         serde_json::from_str(&std::fs::read_to_string(dir.path().join("suite.json")).unwrap()).unwrap();
     let rate = json["verified_success_rate"].as_f64().expect("a headline rate");
     assert!((0.0..=1.0).contains(&rate));
+    // Planning again after a failed run can only add successes.
+    let closed_loop = json["closed_loop_success_rate"].as_f64().expect("a closed-loop rate");
+    assert!((rate..=1.0).contains(&closed_loop), "{closed_loop} against {rate}");
     assert!(json["median_planning_s"].as_f64().is_some_and(|s| s > 0.0));
     let searches = json["searches"].as_array().unwrap();
     assert_eq!(searches.len(), 2, "best-first and dfs side by side");

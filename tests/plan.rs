@@ -47,14 +47,27 @@ fn the_spoon_held_by_its_bowl_is_put_down_and_taken_by_the_handle() {
     assert!(to[11].as_f64().unwrap().abs() < 0.03, "{to:?}");
     assert!(stdout.contains("pick-and-place steps"), "{stdout}");
     // Executed in physics on the true meshes: the verdict is written, and the exit code is 0
-    // exactly when it is a success.
+    // exactly when it is a success: the last run (the plan as found, or a plan made again
+    // after it failed) ended with the target grasp held.
     let verification: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.with_extension("verify.json")).unwrap()).unwrap();
     let success = verification["success"].as_bool().expect("a verdict");
     assert_eq!(run.status.success(), success, "{verification:#}");
-    assert_eq!(success, verification["first_failure"].is_null(), "{verification:#}");
+    let runs = verification["runs"].as_array().expect("the runs");
+    assert!((1..=3).contains(&runs.len()), "at most 2 re-plans: {verification:#}");
+    let last = runs.last().unwrap();
+    assert_eq!(
+        success,
+        last["first_failure"].is_null() && last["success"] == true,
+        "{verification:#}"
+    );
+    // Every run before the last failed (planning again follows a failure only).
     assert!(
-        verification["steps"][0]["settle_offset_m"]
+        runs[..runs.len() - 1].iter().all(|r| r["success"] == false),
+        "{verification:#}"
+    );
+    assert!(
+        runs[0]["steps"][0]["settle_offset_m"]
             .as_f64()
             .is_some_and(f64::is_finite)
     );

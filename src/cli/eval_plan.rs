@@ -8,7 +8,7 @@
 //! would, from the scene and task files it writes.
 
 use super::bad_input;
-use super::plan::{observe, verify_in_physics};
+use super::plan::{execute_in_physics, observe};
 use super::plan_flags::PlacementFlags;
 use anyhow::Context as _;
 use regrasp::eval::plan_report::{PlanSuiteReport, ProblemOutcome, SearchOutcome};
@@ -61,6 +61,10 @@ pub struct EvalPlanArgs {
     /// Randomized physics trials per executed placement (trial 0 unperturbed).
     #[arg(long, default_value_t = 3)]
     trials: usize,
+    /// Most times to plan again after a run that left the objects somewhere the cell can plan
+    /// from (the report's "with re-planning"); 0: the plan as found only.
+    #[arg(long, default_value_t = 2)]
+    replans: usize,
     /// Model folder; default `$REGRASP_MODELS`, else the crate's `models/`.
     #[arg(long)]
     models: Option<PathBuf>,
@@ -197,13 +201,14 @@ pub fn run(args: EvalPlanArgs) -> anyhow::Result<()> {
         "max_steps": args.max_steps,
         "time_budget_s": args.time_budget,
         "trials": args.trials,
+        "replans": args.replans,
         "backend": format!("{:?}", args.backend).to_lowercase(),
         "jobs": args.jobs,
         "threshold": settings.threshold,
     });
     let report = PlanSuiteReport::new(&searches, outcomes, protocol);
     let command = format!(
-        "regrasp eval plan --problems {} --seed {} --split {} --kinds {} --searches {} --proposals {} --turned-rests {} --start-grasps {} --turn-grasps {}{} --cem-iterations {} --max-steps {} --time-budget {} --trials {} --backend {} --jobs {} --out {}",
+        "regrasp eval plan --problems {} --seed {} --split {} --kinds {} --searches {} --proposals {} --turned-rests {} --start-grasps {} --turn-grasps {}{} --cem-iterations {} --max-steps {} --time-budget {} --trials {} --replans {} --backend {} --jobs {} --out {}",
         args.problems,
         args.seed,
         args.split,
@@ -222,6 +227,7 @@ pub fn run(args: EvalPlanArgs) -> anyhow::Result<()> {
         args.max_steps,
         args.time_budget,
         args.trials,
+        args.replans,
         format!("{:?}", args.backend).to_lowercase(),
         args.jobs,
         args.out.display()
@@ -241,10 +247,11 @@ pub fn run(args: EvalPlanArgs) -> anyhow::Result<()> {
         .with_context(|| format!("cannot write {}", json_path.display()))?;
     for m in &report.searches {
         println!(
-            "{:<11} plan found {:5.1} %  verified {:5.1} %  median {:.2} s  p95 {:.2} s  mean steps {}",
+            "{:<11} plan found {:5.1} %  verified {:5.1} %  with re-planning {:5.1} %  median {:.2} s  p95 {:.2} s  mean steps {}",
             m.search.name(),
             100.0 * m.plan_found_rate,
             100.0 * m.verified_success_rate,
+            100.0 * m.closed_loop_success_rate,
             m.median_planning_s,
             m.p95_planning_s,
             m.mean_steps.map_or("–".into(), |v| format!("{v:.2}"))
@@ -319,17 +326,27 @@ fn run_problem(
             motion_rad: None,
             verified: None,
             failure: None,
+            replans: 0,
+            closed_loop: None,
+            closed_loop_failure: None,
         };
         if let Ok(p) = &found {
             outcome.steps = Some(p.steps.len());
             outcome.other_moves = Some(p.steps.iter().filter(|s| s.object != p.target).count());
             outcome.motion_rad = Some(p.motion_cost);
-            let v = verify_in_physics(&scene, &planner, p, context, problem_seed, args.trials)?;
+            let run = execute_in_physics(&scene, &planner, p, context, problem_seed, args.trials, args.replans)?;
             let verify_path = dir.join(format!("{name}.verify.json"));
-            std::fs::write(&verify_path, serde_json::to_string_pretty(&v)? + "\n")
+            std::fs::write(&verify_path, serde_json::to_string_pretty(&run)? + "\n")
                 .with_context(|| format!("cannot write {}", verify_path.display()))?;
-            outcome.verified = Some(v.success);
-            outcome.failure = v.first_failure;
+            let first = run.runs.first();
+            outcome.verified = Some(first.is_some_and(|v| v.success));
+            outcome.failure = first.and_then(|v| v.first_failure.clone());
+            outcome.replans = run.replans();
+            outcome.closed_loop = Some(run.success);
+            outcome.closed_loop_failure = run
+                .no_replan
+                .clone()
+                .or_else(|| run.runs.last().and_then(|v| v.first_failure.clone()));
         }
         outcomes.push(outcome);
     }
@@ -347,9 +364,14 @@ fn progress_line(o: &ProblemOutcome) -> String {
             let name = s.search.name();
             match (s.steps, s.verified) {
                 (Some(n), Some(v)) => format!(
-                    "{name} {n} step(s) {:.1} s {}",
+                    "{name} {n} step(s) {:.1} s {}{}",
                     s.planning_s,
-                    if v { "verified" } else { "NOT verified" }
+                    if v { "verified" } else { "NOT verified" },
+                    match (s.replans, s.closed_loop) {
+                        (0, _) => String::new(),
+                        (r, Some(true)) => format!(", succeeded after {r} re-plan(s)"),
+                        (r, _) => format!(", failed after {r} re-plan(s)"),
+                    }
                 ),
                 _ => format!("{name} no plan {:.1} s", s.planning_s),
             }

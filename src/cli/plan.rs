@@ -8,13 +8,15 @@
 use super::bad_input;
 use super::plan_flags::PlacementFlags;
 use anyhow::Context as _;
-use regrasp::eval::verify::{Verification, VerifyOptions, verify_plan};
+use regrasp::eval::verify::{ClosedLoop, VerifyOptions, execute_with_replanning};
 use regrasp::grasp::GraspContext;
 use regrasp::placement::cem::CemSettings;
 use regrasp::placement::learned::LearnedPlacer;
 use regrasp::placement::models::{Backend, ModelSettings, model_dir};
 use regrasp::planner::plan::plan;
-use regrasp::planner::{Observation, ObservedObject, Planner, PlannerSettings, Problem, SearchKind, load_task};
+use regrasp::planner::{
+    Observation, ObservedObject, Planner, PlannerSettings, Problem, SearchKind, Start, Task, load_task,
+};
 use regrasp::sim::camera::DepthCamera;
 use regrasp::sim::observe::SceneObservation;
 use regrasp::sim::scene::Scene;
@@ -67,6 +69,11 @@ pub struct PlanArgs {
     /// `<out>.verify.json` beside the plan. Exit code 1 when it fails.
     #[arg(long)]
     verify: bool,
+    /// With `--verify`: most times to plan again, from a new observation, after a run that
+    /// left the objects somewhere the cell can plan from (a placement that moved or turned too
+    /// far and came to rest, a target grasp no longer executable). 0: the plan as found only.
+    #[arg(long, default_value_t = 2)]
+    replans: usize,
     /// The plan (JSON).
     #[arg(long)]
     out: PathBuf,
@@ -201,7 +208,8 @@ pub fn run(args: PlanArgs) -> anyhow::Result<()> {
     }
 }
 
-/// `--verify`: the plan executed in physics, written beside the plan and reported.
+/// `--verify`: the plan executed in physics (and planned again after a failed run, up to
+/// `--replans` times), written beside the plan and reported.
 fn verify(
     scene: &Scene,
     planner: &Planner<'_>,
@@ -209,43 +217,60 @@ fn verify(
     context: &GraspContext,
     args: &PlanArgs,
 ) -> anyhow::Result<()> {
-    let v = verify_in_physics(
+    let run = execute_in_physics(
         scene,
         planner,
         plan,
         context,
         args.seed,
         VerifyOptions::default().trials,
+        args.replans,
     )?;
     let path = args.out.with_extension("verify.json");
-    std::fs::write(&path, serde_json::to_string_pretty(&v)? + "\n")
+    std::fs::write(&path, serde_json::to_string_pretty(&run)? + "\n")
         .with_context(|| format!("cannot write {}", path.display()))?;
-    match &v.first_failure {
-        None => {
-            println!(
-                "verified in physics: every placement stable, the final grasp held; wrote {}",
-                path.display()
-            );
-            Ok(())
+    for (i, v) in run.runs.iter().enumerate() {
+        let which = if i == 0 {
+            "the plan".to_string()
+        } else {
+            format!("re-plan {i}")
+        };
+        match &v.first_failure {
+            None => println!("{which}: verified in physics: every placement stable, the final grasp held"),
+            Some(why) => println!("{which}: failed in physics: {why}"),
         }
-        Some(why) => {
-            println!("verification failed: {why}; wrote {}", path.display());
-            Err(anyhow::anyhow!("verification failed: {why}"))
-        }
+    }
+    if let Some(why) = &run.no_replan {
+        println!("{why}");
+    }
+    println!("wrote {}", path.display());
+    if run.success {
+        Ok(())
+    } else {
+        let why = run
+            .runs
+            .last()
+            .and_then(|v| v.first_failure.clone())
+            .unwrap_or_else(|| "not verified".into());
+        Err(anyhow::anyhow!("verification failed: {why}"))
     }
 }
 
 /// `plan` executed in physics on the true shapes of `scene` (`eval::verify`, re-perceiving with
 /// the scene's cameras before every grasp), placements judged in `trials` trials, seeded by
-/// `seed`.
-pub fn verify_in_physics(
+/// `seed`; after a run that failed where the cell can plan again, planned again from a new
+/// observation of the objects where they came to rest (the target resting, the scene poses
+/// as pose estimates as at the start, the same search and settings) and executed, up to
+/// `max_replans` times. The first run is the plan as found.
+pub fn execute_in_physics(
     scene: &Scene,
     planner: &Planner<'_>,
     plan: &regrasp::planner::Plan,
     context: &GraspContext,
     seed: u64,
     trials: usize,
-) -> anyhow::Result<Verification> {
+    max_replans: usize,
+) -> anyhow::Result<ClosedLoop> {
     let shapes = scene.build_shapes().map_err(bad_input)?;
     let ids: Vec<String> = scene.objects.iter().map(|o| o.id.clone()).collect();
     let poses: Vec<_> = scene.objects.iter().map(|o| o.object_in_world).collect();
@@ -255,7 +280,7 @@ pub fn verify_in_physics(
         .iter()
         .map(|o| o.cloud_in_object.clone())
         .collect();
-    let observe = |poses: &[regrasp::geometry::Pose], noise_seed: u64| {
+    let observe_clouds = |poses: &[regrasp::geometry::Pose], noise_seed: u64| {
         super::observed::render_objects(scene, &shapes, poses, noise_seed, "plan/reperceive")
     };
     let options = VerifyOptions {
@@ -263,7 +288,37 @@ pub fn verify_in_physics(
         trials,
         ..VerifyOptions::default()
     };
-    Ok(verify_plan(
-        plan, &ids, &shapes, &poses, &models, &observe, context, &options,
+    let task = Task {
+        target: planner.problem.objects[planner.problem.target].id.clone(),
+        target_grasp: planner.problem.target_grasp,
+        start: Start::Resting,
+    };
+    let mut replan = |world: &[regrasp::geometry::Pose], attempt: usize| -> Result<regrasp::planner::Plan, String> {
+        let mut moved = scene.clone();
+        for (o, p) in moved.objects.iter_mut().zip(world) {
+            o.object_in_world = *p;
+        }
+        let attempt_seed = regrasp::seed::derive(seed, "plan/replan", attempt as u64);
+        let observation = observe(&moved, attempt_seed).map_err(|e| format!("{e:#}"))?;
+        let problem = Problem::new(&observation, &task, context.max_width()).map_err(|e| e.to_string())?;
+        let settings = PlannerSettings {
+            seed: attempt_seed,
+            ..planner.settings.clone()
+        };
+        let again = Planner::new(problem, settings, planner.placer(), context).map_err(|e| e.to_string())?;
+        let (found, _) = regrasp::planner::plan::plan(&again, plan.search).map_err(|e| e.to_string())?;
+        found.map_err(|no| format!("planning again found no plan: {no}"))
+    };
+    Ok(execute_with_replanning(
+        plan,
+        &ids,
+        &shapes,
+        &poses,
+        &models,
+        &observe_clouds,
+        context,
+        &options,
+        max_replans,
+        &mut replan,
     )?)
 }

@@ -40,6 +40,12 @@ pub struct SearchOutcome {
     pub verified: Option<bool>,
     /// The first failing step and why.
     pub failure: Option<String>,
+    /// Plans made again from where a failed run left the objects (`eval::verify::ClosedLoop`).
+    pub replans: usize,
+    /// Whether a run ended with the target grasp held, re-plans included (`None`: no plan).
+    pub closed_loop: Option<bool>,
+    /// How the last run after re-planning failed, or why planning again gave no plan.
+    pub closed_loop_failure: Option<String>,
 }
 
 impl SearchOutcome {
@@ -73,6 +79,10 @@ pub struct SearchSummary {
     pub plan_found_rate: f64,
     /// `verified / problems`.
     pub verified_success_rate: f64,
+    /// Problems solved with re-planning (the verified ones among them).
+    pub closed_loop: usize,
+    /// `closed_loop / problems`.
+    pub closed_loop_success_rate: f64,
     /// Median search time over all problems, s.
     pub median_planning_s: f64,
     /// 95th percentile (nearest rank), s.
@@ -90,6 +100,7 @@ pub fn summarize(search: SearchKind, outcomes: &[&SearchOutcome]) -> SearchSumma
     let problems = outcomes.len();
     let plans_found = outcomes.iter().filter(|o| o.found).count();
     let verified = outcomes.iter().filter(|o| o.success()).count();
+    let closed_loop = outcomes.iter().filter(|o| o.closed_loop == Some(true)).count();
     let rate = |n: usize| if problems == 0 { 0.0 } else { n as f64 / problems as f64 };
     let times: Vec<f64> = outcomes.iter().map(|o| o.planning_s).collect();
     let placement: Vec<f64> = outcomes.iter().map(|o| o.placement_s).collect();
@@ -101,6 +112,8 @@ pub fn summarize(search: SearchKind, outcomes: &[&SearchOutcome]) -> SearchSumma
         verified,
         plan_found_rate: rate(plans_found),
         verified_success_rate: rate(verified),
+        closed_loop,
+        closed_loop_success_rate: rate(closed_loop),
         median_planning_s: percentile(&times, 0.5),
         p95_planning_s: percentile(&times, 0.95),
         median_placement_s: percentile(&placement, 0.5),
@@ -134,6 +147,8 @@ pub fn percentile(values: &[f64], q: f64) -> f64 {
 pub struct PlanSuiteReport {
     /// The default search's (the first's) verified success rate.
     pub verified_success_rate: f64,
+    /// The default search's success rate with re-planning after a failed run.
+    pub closed_loop_success_rate: f64,
     /// The default search's median planning time, s.
     pub median_planning_s: f64,
     /// Per search, over all problems.
@@ -174,6 +189,7 @@ impl PlanSuiteReport {
         kinds.dedup();
         PlanSuiteReport {
             verified_success_rate: all.first().map_or(0.0, |s| s.verified_success_rate),
+            closed_loop_success_rate: all.first().map_or(0.0, |s| s.closed_loop_success_rate),
             median_planning_s: all.first().map_or(0.0, |s| s.median_planning_s),
             categories: categories
                 .into_iter()
@@ -196,24 +212,29 @@ impl PlanSuiteReport {
         let _ = writeln!(
             s,
             "Every problem counts in every rate: no plan is a failure, and search times include failed searches. \
-             Verified: executed in physics on the true meshes with re-perception (`eval::verify`).\n"
+             Verified: the plan as found, executed in physics on the true meshes with re-perception (`eval::verify`). \
+             With re-planning: after a run that left the objects somewhere the cell can plan from (a placement that moved or turned \
+             too far and came to rest, a target grasp no longer executable), planned again from a new observation and executed, \
+             up to the command's `--replans`.\n"
         );
         let name = |k: SearchKind| match k {
             SearchKind::BestFirst => "best-first",
             SearchKind::DepthFirst => "depth-first",
         };
-        s += "| search | problems | plan found | verified success | median planning | p95 planning | median in placement queries | mean steps | plans moving a support |\n";
-        s += "|---|---:|---:|---:|---:|---:|---:|---:|---:|\n";
+        s += "| search | problems | plan found | verified success | with re-planning | median planning | p95 planning | median in placement queries | mean steps | plans moving a support |\n";
+        s += "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n";
         for m in &self.searches {
             let _ = writeln!(
                 s,
-                "| {} | {} | {:.1} % ({}) | **{:.1} %** ({}) | **{:.2} s** | {:.2} s | {:.2} s | {} | {} |",
+                "| {} | {} | {:.1} % ({}) | **{:.1} %** ({}) | {:.1} % ({}) | **{:.2} s** | {:.2} s | {:.2} s | {} | {} |",
                 name(m.search),
                 m.problems,
                 100.0 * m.plan_found_rate,
                 m.plans_found,
                 100.0 * m.verified_success_rate,
                 m.verified,
+                100.0 * m.closed_loop_success_rate,
+                m.closed_loop,
                 m.median_planning_s,
                 m.p95_planning_s,
                 m.median_placement_s,
@@ -266,12 +287,20 @@ impl PlanSuiteReport {
                 } else {
                     format!("none: {}", o.no_plan.as_deref().unwrap_or("?"))
                 };
-                let verified = match (o.verified, &o.failure) {
+                let mut verified = match (o.verified, &o.failure) {
                     (Some(true), _) => "yes".to_string(),
                     (Some(false), Some(why)) => format!("no: {why}"),
                     (Some(false), None) => "no".to_string(),
                     (None, _) => "–".to_string(),
                 };
+                if o.replans > 0 {
+                    let after = match (o.closed_loop, &o.closed_loop_failure) {
+                        (Some(true), _) => "yes".to_string(),
+                        (_, Some(why)) => format!("no: {why}"),
+                        _ => "no".to_string(),
+                    };
+                    let _ = write!(verified, "; re-planned {}×: {after}", o.replans);
+                }
                 let _ = writeln!(
                     s,
                     "| {} | {} | {} | {} | {} | {:.2} | {} |",
@@ -306,7 +335,23 @@ mod tests {
             motion_rad: None,
             verified,
             failure: None,
+            replans: 0,
+            closed_loop: verified,
+            closed_loop_failure: None,
         }
+    }
+
+    #[test]
+    fn a_plan_that_worked_after_planning_again_counts_with_re_planning_only() {
+        let mut replanned = outcome(true, Some(false), 1.0);
+        replanned.failure = Some("step 1: the bowl on the table is not stable in physics".into());
+        replanned.replans = 1;
+        replanned.closed_loop = Some(true);
+        let o = [replanned, outcome(true, Some(true), 1.0), outcome(false, None, 1.0)];
+        let refs: Vec<&SearchOutcome> = o.iter().collect();
+        let m = summarize(SearchKind::BestFirst, &refs);
+        assert_eq!((m.verified, m.closed_loop), (1, 2));
+        assert!((m.closed_loop_success_rate - 2.0 / 3.0).abs() < 1e-12);
     }
 
     #[test]
@@ -320,6 +365,7 @@ mod tests {
         let refs: Vec<&SearchOutcome> = o.iter().collect();
         let m = summarize(SearchKind::BestFirst, &refs);
         assert_eq!((m.problems, m.plans_found, m.verified), (4, 3, 2));
+        assert_eq!(m.closed_loop, 2);
         assert!((m.verified_success_rate - 0.5).abs() < 1e-12);
         assert!((m.plan_found_rate - 0.75).abs() < 1e-12);
         // The failed search's 10 s is in the percentiles.

@@ -3,8 +3,8 @@
 //! compared with the target grasp. The planner saw rendered clouds only; this is where its
 //! predictions meet the objects as they are.
 //!
-//! **Owns:** [`VerifyOptions`], [`verify_plan`], the report types [`Verification`],
-//! [`StepOutcome`]. **Must not touch:** the planner (it reads a [`Plan`]), the judge's and the
+//! **Owns:** [`VerifyOptions`], [`verify_plan`], [`execute_with_replanning`], the report types
+//! [`Verification`], [`StepOutcome`], [`ClosedLoop`]. **Must not touch:** the planner (it reads a [`Plan`]), the judge's and the
 //! grasp simulation's internals.
 //!
 //! The robot executes the plan's joint configurations, so every TCP comes from forward
@@ -29,10 +29,17 @@ use crate::grasp::{Grasp, GraspContext, check_grasp};
 use crate::planner::Plan;
 use crate::seed;
 use crate::shapes::Shape;
+use crate::sim::judge::Trial;
 use crate::sim::{JudgeSettings, StabilityJudge};
 
 use super::grasp::GraspEvalOptions;
 use super::grasp::sim::{ObjectBody, simulate_grasp};
+
+/// An object whose lowest point is this close to the table rests on it, m.
+const ON_TABLE_M: f64 = 0.01;
+
+/// Simulated time a failed placement gets to come to rest, s.
+const COME_TO_REST_HORIZON_S: f64 = 10.0;
 
 /// How a plan is verified.
 #[derive(Clone, Debug)]
@@ -136,6 +143,13 @@ pub struct Verification {
     pub final_angle_deg: Option<f64>,
     /// With re-perception: distance between the estimated and the true target pose, m.
     pub final_estimate_error_m: Option<f64>,
+    /// Where every object truly is after a failure the cell can plan again from (scene order),
+    /// `None` otherwise: a placement that moved or turned too far but came to rest (on the table,
+    /// or on a support that stayed put), or a target grasp no longer executable where the target
+    /// settled. Not after a pick or the final grasp slipped: planning again from the same scene
+    /// would choose the same grasp.
+    #[serde(skip)]
+    pub world_after: Option<Vec<Pose>>,
 }
 
 /// Why verification could not run.
@@ -185,6 +199,7 @@ pub fn verify_plan(
         final_offset_m: None,
         final_angle_deg: None,
         final_estimate_error_m: None,
+        world_after: None,
     };
     // Where the executor believes object `k` is before grasping it, planned at `planned`.
     let estimate = |k: usize, planned: &Pose, poses: &[Pose], tag: u64| -> (Pose, Option<f64>) {
@@ -198,8 +213,21 @@ pub fn verify_plan(
         let estimated = found.map_or(*planned, |r| r.model_in_scene);
         (estimated, Some(pose_delta(&estimated, &poses[k]).translation))
     };
-    // What each object rests on: `None` the table, `Some(j)` object j.
-    let mut resting_on: Vec<Option<usize>> = vec![None; ids.len()];
+    // Whether each object rests on the table (else on another object, or in the hand): its
+    // lowest point at the table. After planning again an object may start on another.
+    let mut on_table: Vec<bool> = shapes
+        .iter()
+        .zip(&poses)
+        .map(|(shape, pose)| {
+            let lowest = shape
+                .mesh
+                .vertices
+                .iter()
+                .map(|v| (pose * v).z)
+                .fold(f64::INFINITY, f64::min);
+            lowest < ON_TABLE_M
+        })
+        .collect();
     for (i, step) in plan.steps.iter().enumerate() {
         let k = index(&step.object).ok_or_else(|| VerifyError::UnknownObject(step.object.clone()))?;
         // The pick: where the hand takes the object fixes the object's pose in the hand.
@@ -214,7 +242,7 @@ pub fn verify_plan(
                 } else {
                     model.tcp_in_world(&q)
                 };
-                let held = if resting_on[k].is_none() {
+                let held = if on_table[k] {
                     let executed = executed_grasp(&step.grasp, &aim, &poses[k]);
                     let body = ObjectBody::new(&shapes[k])?;
                     Some(simulate_grasp(&body, &poses[k], &executed, &options.grasp).held)
@@ -279,10 +307,17 @@ pub fn verify_plan(
                 step.support
             ));
             out.steps.push(outcome);
+            let released_in_support = support_in_world.inverse() * released;
+            if let Some(rest) = come_to_rest(&options.judge, support_shape, &shapes[k], &released_in_support)
+                .map_err(|source| VerifyError::Judge { step: i + 1, source })?
+            {
+                poses[k] = support_in_world * rest;
+                out.world_after = Some(poses);
+            }
             return Ok(out);
         }
         poses[k] = settled;
-        resting_on[k] = index(&step.support);
+        on_table[k] = index(&step.support).is_none();
         out.steps.push(outcome);
     }
     // The final grasp, at the plan's final configuration, on the target where it settled.
@@ -309,12 +344,20 @@ pub fn verify_plan(
         match valid {
             Some(p) => aim = p,
             None => {
-                out.first_failure = Some(format!(
-                    "the {} settled where the target grasp is not executable (it settled {:.1} mm / {:.1}° from the prediction): a re-plan is needed",
-                    plan.target,
-                    out.steps.last().map_or(0.0, |s| s.settle_offset_m * 1e3),
-                    out.steps.last().map_or(0.0, |s| s.settle_angle_deg)
-                ));
+                out.first_failure = Some(match out.steps.last() {
+                    Some(last) => format!(
+                        "the {} settled where the target grasp is not executable (it settled {:.1} mm / {:.1}° from the prediction): a re-plan is needed",
+                        plan.target,
+                        last.settle_offset_m * 1e3,
+                        last.settle_angle_deg
+                    ),
+                    None => format!(
+                        "the target grasp is not executable where the {} is seen (pose estimate {:.1} mm off): a re-plan is needed",
+                        plan.target,
+                        error.unwrap_or(0.0) * 1e3
+                    ),
+                });
+                out.world_after = Some(poses);
                 return Ok(out);
             }
         }
@@ -343,8 +386,140 @@ pub fn verify_plan(
     Ok(out)
 }
 
+/// Plans again from where the objects truly are (scene order) for attempt `n` (from 1): the
+/// plan, or why there is none.
+pub type Replan<'a> = &'a mut dyn FnMut(&[Pose], usize) -> Result<Plan, String>;
+
+/// A plan executed with planning again: the first plan's verification, then that of each plan
+/// made from where the objects truly were after a run failed in a way the cell can plan again
+/// from ([`Verification::world_after`]).
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct ClosedLoop {
+    /// Whether a run ended with the target grasp held.
+    pub success: bool,
+    /// The runs in order: the first plan's, then each re-plan's.
+    pub runs: Vec<Verification>,
+    /// Why planning again gave no plan, when it did not.
+    pub no_replan: Option<String>,
+}
+
+impl ClosedLoop {
+    /// Plans made again (runs after the first).
+    pub fn replans(&self) -> usize {
+        self.runs.len().saturating_sub(1)
+    }
+}
+
+/// Executes `plan` as [`verify_plan`] does and, up to `max_replans` times, plans again from where
+/// a failed run left the objects (`replan(true poses, attempt)`: a plan from a new observation
+/// of them, or why there is none) and executes that. The cell's daemon does the same after
+/// every step; here the world between plans is physics'.
+#[allow(clippy::too_many_arguments)]
+pub fn execute_with_replanning(
+    plan: &Plan,
+    ids: &[String],
+    shapes: &[Shape],
+    poses: &[Pose],
+    models: &[PointCloud],
+    observe: Observe<'_>,
+    context: &GraspContext,
+    options: &VerifyOptions,
+    max_replans: usize,
+    replan: Replan<'_>,
+) -> Result<ClosedLoop, VerifyError> {
+    let mut run = verify_plan(plan, ids, shapes, poses, models, observe, context, options)?;
+    let mut out = ClosedLoop {
+        success: run.success,
+        runs: Vec::new(),
+        no_replan: None,
+    };
+    for attempt in 1..=max_replans {
+        let Some(world) = run.world_after.clone() else {
+            break;
+        };
+        out.runs.push(run);
+        let next = match replan(&world, attempt) {
+            Ok(p) => p,
+            Err(why) => {
+                out.no_replan = Some(why);
+                return Ok(out);
+            }
+        };
+        let seeded = VerifyOptions {
+            seed: seed::derive(options.seed, "verify/replan", attempt as u64),
+            ..options.clone()
+        };
+        run = verify_plan(&next, ids, shapes, &world, models, observe, context, &seeded)?;
+        out.success = run.success;
+    }
+    out.runs.push(run);
+    Ok(out)
+}
+
+/// Where a placement that failed the judge comes to rest (object in the support's frame): the
+/// unperturbed release simulated on with no drift limits until it is quiet (at most
+/// [`COME_TO_REST_HORIZON_S`]). `None` when it
+/// never comes to rest, or when the support moved beyond the judge's own limit (the support's
+/// new pose is not known).
+fn come_to_rest(
+    judge: &JudgeSettings,
+    support: Option<&Shape>,
+    object: &Shape,
+    released_in_support: &Pose,
+) -> Result<Option<Pose>, crate::sim::judge::JudgeError> {
+    let mut raw = judge.raw().clone();
+    raw.object_max_translation = 1.0;
+    raw.object_max_rotation_deg = 180.0;
+    let (support_translation, support_rotation) = (raw.support_max_translation, raw.support_max_rotation_deg);
+    raw.support_max_translation = 1.0;
+    raw.support_max_rotation_deg = 180.0;
+    // A bowl that fell back onto its round bottom rocks for seconds.
+    raw.horizon = raw.horizon.max(COME_TO_REST_HORIZON_S);
+    // Only limits change, each within its valid range.
+    let Ok(unlimited) = raw.validate(None) else {
+        return Ok(None);
+    };
+    let v = StabilityJudge::new(unlimited).judge(support, object, released_in_support, &Trial::nominal())?;
+    let support_stayed = v.support_motion.translation <= support_translation
+        && v.support_motion.rotation <= support_rotation.to_radians();
+    tracing::debug!(reason = ?v.reason, support_stayed, "a failed placement simulated on to rest");
+    Ok((v.stable && support_stayed).then_some(v.settled_object_in_support))
+}
+
 /// The grasp the hand executes on the object at `actual` when it was planned (object frame) for
 /// the object at `planned`: the same world contacts, in the actual object's frame.
 fn executed_grasp(grasp: &Grasp, planned: &Pose, actual: &Pose) -> Grasp {
     grasp.transformed(&(actual.inverse() * planned))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::shapes::{Category, Split};
+    use nalgebra::{UnitQuaternion, Vector3};
+
+    #[test]
+    fn a_bowl_released_on_its_rim_fails_the_judge_and_comes_to_rest_upright() {
+        let bowl = crate::shapes::build(Category::Bowl, Split::Train, 0).unwrap();
+        // Tilted 40° about x, its lowest vertex on the table.
+        let tilt = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), 40f64.to_radians());
+        let lowest = bowl
+            .mesh
+            .vertices
+            .iter()
+            .map(|v| (tilt * v).z)
+            .fold(f64::INFINITY, f64::min);
+        let released = Pose::from_parts(nalgebra::Translation3::new(0.0, 0.0, 0.002 - lowest), tilt);
+        let settings = release_settings();
+        let strict = StabilityJudge::new(settings.clone())
+            .judge(None, &bowl, &released, &Trial::nominal())
+            .unwrap();
+        assert!(!strict.stable, "{:?}", strict.reason);
+        let rest = come_to_rest(&settings, None, &bowl, &released)
+            .unwrap()
+            .expect("the bowl comes to rest");
+        let up = rest.rotation * Vector3::z();
+        assert!(up.z > 5f64.to_radians().cos(), "rests with its axis at {up:?}");
+        assert!(rest.translation.z.abs() < 0.02, "on the table: {rest:?}");
+    }
 }

@@ -373,6 +373,11 @@ impl<'a> Planner<'a> {
         })
     }
 
+    /// The placer it places with.
+    pub fn placer(&self) -> &'a dyn Placer {
+        self.placer
+    }
+
     /// The grasp context (robot, gripper, synthesis settings).
     pub fn context(&self) -> &GraspContext {
         self.context
