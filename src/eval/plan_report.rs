@@ -246,7 +246,7 @@ impl PlanSuiteReport {
             let _ = writeln!(s, "\n## {title}\n");
             s.push_str("| | problems |");
             for m in &self.searches {
-                let _ = write!(s, " {0} verified | {0} median s |", name(m.search));
+                let _ = write!(s, " {0} verified (with re-planning) | {0} median s |", name(m.search));
             }
             s.push_str("\n|---|---:|");
             for _ in &self.searches {
@@ -256,7 +256,11 @@ impl PlanSuiteReport {
             for (label, sums) in rows {
                 let _ = write!(s, "| {label} | {} |", sums.first().map_or(0, |m| m.problems));
                 for m in sums {
-                    let _ = write!(s, " {}/{} | {:.2} |", m.verified, m.problems, m.median_planning_s);
+                    let _ = write!(
+                        s,
+                        " {}/{} ({}) | {:.2} |",
+                        m.verified, m.problems, m.closed_loop, m.median_planning_s
+                    );
                 }
                 s.push('\n');
             }
