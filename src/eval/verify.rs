@@ -496,7 +496,121 @@ fn executed_grasp(grasp: &Grasp, planned: &Pose, actual: &Pose) -> Grasp {
 mod tests {
     use super::*;
     use crate::shapes::{Category, Split};
-    use nalgebra::{UnitQuaternion, Vector3};
+    use nalgebra::{Point3, UnitQuaternion, Vector3};
+
+    /// A one-step plan that takes `shape` from the hand and lets it go at `released` (world),
+    /// with the arm at the context's home: the grasp is built so that home's TCP holds the
+    /// object there.
+    fn release_from_hand(context: &GraspContext, released: &Pose) -> Plan {
+        let q = context.home;
+        let tcp_in_object = released.inverse() * context.collision.tcp_in_world(&q);
+        let y = tcp_in_object.rotation * Vector3::y();
+        let c = Point3::from(tcp_in_object.translation.vector);
+        let grasp = Grasp {
+            p: c - y * 0.01,
+            q: c + y * 0.01,
+            approach: tcp_in_object.rotation * Vector3::z(),
+            depth: 0.0,
+            quality: 1.0,
+        };
+        Plan {
+            search: crate::planner::SearchKind::BestFirst,
+            steps: vec![crate::planner::PickPlace {
+                object: "bowl".into(),
+                grasp,
+                from: *released,
+                to: *released,
+                support: "table".into(),
+                score: 0.9,
+                pick_joints: None,
+                pick_pregrasp_joints: None,
+                place_joints: q,
+                place_pregrasp_joints: q,
+                arrangement: vec![*released],
+            }],
+            target: "bowl".into(),
+            target_grasp: grasp,
+            final_joints: q,
+            final_pregrasp_joints: q,
+            motion_cost: 0.0,
+        }
+    }
+
+    #[test]
+    fn a_run_that_left_the_bowl_off_the_plan_is_planned_again_from_where_it_lies() {
+        let bowl = crate::shapes::build(Category::Bowl, Split::Train, 0).unwrap();
+        let tilt = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), 40f64.to_radians());
+        let lowest = bowl
+            .mesh
+            .vertices
+            .iter()
+            .map(|v| (tilt * v).z)
+            .fold(f64::INFINITY, f64::min);
+        let released = Pose::from_parts(nalgebra::Translation3::new(0.4, 0.0, 0.002 - lowest), tilt);
+        let context = GraspContext::default_2f85();
+        let plan = release_from_hand(&context, &released);
+        let ids = vec!["bowl".to_string()];
+        let shapes = vec![bowl];
+        let models = vec![PointCloud::new(crate::geometry::Frame::world(), Vec::new())];
+        let observe = |_: &[Pose], _: u64| Vec::new();
+        let options = VerifyOptions {
+            trials: 1,
+            ..VerifyOptions::default()
+        };
+        let mut seen = Vec::new();
+        let mut replan = |world: &[Pose], attempt: usize| -> Result<Plan, String> {
+            seen.push((world.to_vec(), attempt));
+            Err("no plan from there".into())
+        };
+        let run = execute_with_replanning(
+            &plan,
+            &ids,
+            &shapes,
+            &[released],
+            &models,
+            &observe,
+            &context,
+            &options,
+            2,
+            &mut replan,
+        )
+        .unwrap();
+        // The release failed the judge; planning again was asked once, from the bowl upright
+        // where it came to rest, and its answer is the run's end.
+        assert!(!run.success);
+        assert_eq!(run.runs.len(), 1);
+        assert!(
+            run.runs[0]
+                .first_failure
+                .as_deref()
+                .is_some_and(|f| f.contains("not stable"))
+        );
+        assert_eq!(run.no_replan.as_deref(), Some("no plan from there"));
+        assert_eq!(seen.len(), 1);
+        let (world, attempt) = &seen[0];
+        assert_eq!(*attempt, 1);
+        assert!(
+            (world[0].rotation * Vector3::z()).z > 5f64.to_radians().cos(),
+            "{:?}",
+            world[0]
+        );
+        // With no re-plans allowed, the plan as found is all there is.
+        let mut never = |_: &[Pose], _: usize| -> Result<Plan, String> { panic!("not asked") };
+        let once = execute_with_replanning(
+            &plan,
+            &ids,
+            &shapes,
+            &[released],
+            &models,
+            &observe,
+            &context,
+            &options,
+            0,
+            &mut never,
+        )
+        .unwrap();
+        assert_eq!((once.runs.len(), once.success, once.no_replan), (1, false, None));
+    }
 
     #[test]
     fn a_bowl_released_on_its_rim_fails_the_judge_and_comes_to_rest_upright() {
