@@ -4,8 +4,9 @@
 //! predictions meet the objects as they are.
 //!
 //! **Owns:** [`VerifyOptions`], [`verify_plan`], [`execute_with_replanning`], the report types
-//! [`Verification`], [`StepOutcome`], [`ClosedLoop`]. **Must not touch:** the planner (it reads a [`Plan`]), the judge's and the
-//! grasp simulation's internals.
+//! [`Verification`], [`StepOutcome`], [`ClosedLoop`]. **Must not touch:** the planner (it reads
+//! a [`Plan`]; planning again is the caller's closure), the judge's and the grasp simulation's
+//! internals.
 //!
 //! The robot executes the plan's joint configurations, so every TCP comes from forward
 //! kinematics of the planned joints, applied to the objects where physics left them:
@@ -434,7 +435,7 @@ pub fn execute_with_replanning(
         no_replan: None,
     };
     for attempt in 1..=max_replans {
-        let Some(world) = run.world_after.clone() else {
+        let Some(world) = run.world_after.take() else {
             break;
         };
         out.runs.push(run);
@@ -458,9 +459,8 @@ pub fn execute_with_replanning(
 
 /// Where a placement that failed the judge comes to rest (object in the support's frame): the
 /// unperturbed release simulated on with no drift limits until it is quiet (at most
-/// [`COME_TO_REST_HORIZON_S`]). `None` when it
-/// never comes to rest, or when the support moved beyond the judge's own limit (the support's
-/// new pose is not known).
+/// [`COME_TO_REST_HORIZON_S`]). `None` when it never comes to rest, or when the support moved
+/// beyond the judge's own limit (the support's new pose is not known).
 fn come_to_rest(
     judge: &JudgeSettings,
     support: Option<&Shape>,
@@ -498,7 +498,22 @@ mod tests {
     use crate::shapes::{Category, Split};
     use nalgebra::{Point3, UnitQuaternion, Vector3};
 
-    /// A one-step plan that takes `shape` from the hand and lets it go at `released` (world),
+    /// A train bowl and its release pose at `x` on the table: tilted 40° about x, its lowest
+    /// vertex 2 mm above the table (resting on its rim, which the judge does not call stable).
+    fn bowl_on_its_rim(x: f64) -> (Shape, Pose) {
+        let bowl = crate::shapes::build(Category::Bowl, Split::Train, 0).unwrap();
+        let tilt = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), 40f64.to_radians());
+        let lowest = bowl
+            .mesh
+            .vertices
+            .iter()
+            .map(|v| (tilt * v).z)
+            .fold(f64::INFINITY, f64::min);
+        let released = Pose::from_parts(nalgebra::Translation3::new(x, 0.0, 0.002 - lowest), tilt);
+        (bowl, released)
+    }
+
+    /// A one-step plan that takes the bowl from the hand and lets it go at `released` (world),
     /// with the arm at the context's home: the grasp is built so that home's TCP holds the
     /// object there.
     fn release_from_hand(context: &GraspContext, released: &Pose) -> Plan {
@@ -538,15 +553,7 @@ mod tests {
 
     #[test]
     fn a_run_that_left_the_bowl_off_the_plan_is_planned_again_from_where_it_lies() {
-        let bowl = crate::shapes::build(Category::Bowl, Split::Train, 0).unwrap();
-        let tilt = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), 40f64.to_radians());
-        let lowest = bowl
-            .mesh
-            .vertices
-            .iter()
-            .map(|v| (tilt * v).z)
-            .fold(f64::INFINITY, f64::min);
-        let released = Pose::from_parts(nalgebra::Translation3::new(0.4, 0.0, 0.002 - lowest), tilt);
+        let (bowl, released) = bowl_on_its_rim(0.4);
         let context = GraspContext::default_2f85();
         let plan = release_from_hand(&context, &released);
         let ids = vec!["bowl".to_string()];
@@ -614,16 +621,7 @@ mod tests {
 
     #[test]
     fn a_bowl_released_on_its_rim_fails_the_judge_and_comes_to_rest_upright() {
-        let bowl = crate::shapes::build(Category::Bowl, Split::Train, 0).unwrap();
-        // Tilted 40° about x, its lowest vertex on the table.
-        let tilt = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), 40f64.to_radians());
-        let lowest = bowl
-            .mesh
-            .vertices
-            .iter()
-            .map(|v| (tilt * v).z)
-            .fold(f64::INFINITY, f64::min);
-        let released = Pose::from_parts(nalgebra::Translation3::new(0.0, 0.0, 0.002 - lowest), tilt);
+        let (bowl, released) = bowl_on_its_rim(0.0);
         let settings = release_settings();
         let strict = StabilityJudge::new(settings.clone())
             .judge(None, &bowl, &released, &Trial::nominal())
