@@ -2,8 +2,9 @@
 //! cameras see, with the learned placement.
 //!
 //! **Owns:** the command's arguments, scene → observation (rendered clouds, the scene poses as
-//! pose estimates), the plan file and the printed steps. **Must not touch:** the planner's
-//! internals; meshes beyond rendering them.
+//! pose estimates), the plan file and the printed steps, and `--verify`'s planning again (a new
+//! observation of the scene where physics left the objects, planned by the same search).
+//! **Must not touch:** the planner's internals; meshes beyond rendering and verifying them.
 
 use super::bad_input;
 use super::plan_flags::PlacementFlags;
