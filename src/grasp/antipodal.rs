@@ -29,6 +29,11 @@ const W_WIDTH: f64 = 0.10;
 /// over a contact patch a few millimetres across (0.25 chosen on the training objects; 0.5 held
 /// 2 points fewer of their grasps, most of them a hammer's).
 const W_FACE_TORQUE: f64 = 0.25;
+/// Largest |cos| between a closing line and the vertical: a nearly vertical pinch puts one pad
+/// under a surface the cameras above never see, so nothing checks the path that pad comes in on
+/// (of the training objects' top-10 grasps, seeds 0 and 1, 4 of the 17 such held, all on bowls,
+/// against 86 % of the rest).
+const MAX_VERTICAL_CLOSING_COS: f32 = 0.9;
 /// Support points (within `support_radius`) at which a contact counts as fully supported.
 const FULL_SUPPORT: usize = 6;
 
@@ -208,7 +213,8 @@ impl ContactPair {
 ///
 /// A pair qualifies when its width lies in `[min_width, max_width]` (`max_width` is the widest
 /// contact distance the gripper can take with its clearance: stroke − 2 · clearance) and the
-/// contact line is within `atan(μ)` of both (unoriented) normals. Every anchor is paired with its
+/// contact line is within `atan(μ)` of both (unoriented) normals and more than about 26° from the
+/// vertical ([`MAX_VERTICAL_CLOSING_COS`]). Every anchor is paired with its
 /// best partner among all kept points, and of pairs whose midpoints fall in the same cell of edge
 /// `2 · support_radius` only the best, so the list spreads over the object.
 ///
@@ -235,6 +241,7 @@ pub fn contact_pairs(
     if max_w <= min_w || cloud.is_empty() {
         return Vec::new();
     }
+    let down32: Vector3<f32> = down.cast();
     let mut best: Vec<Option<ContactPair>> = vec![None; cloud.anchors.len()];
     for (slot, &i) in best.iter_mut().zip(&cloud.anchors) {
         let (pi, ni) = (&cloud.points[i], &cloud.normals[i]);
@@ -250,7 +257,7 @@ pub fn contact_pairs(
             let u = d / w;
             let ci = ni.dot(&u).abs();
             let cj = cloud.normals[j].dot(&u).abs();
-            if ci < cos_cone || cj < cos_cone {
+            if ci < cos_cone || cj < cos_cone || u.dot(&down32).abs() > MAX_VERTICAL_CLOSING_COS {
                 continue;
             }
             let angle = (ci.min(cj).min(1.0) as f64).acos();
@@ -453,6 +460,25 @@ pub(crate) mod tests {
         let mid = nalgebra::center(&best.p, &best.q);
         assert!(u.x.abs() > 0.9, "the best pair closes along the handle: {best:?}");
         assert!(mid.x > 0.23, "the best pair is on the head: {best:?}");
+    }
+
+    #[test]
+    fn no_pair_closes_vertically() {
+        // A 4 mm plate, 50 mm square: lying flat, its thickness is a vertical pinch (one pad
+        // under the plate); standing on an edge, the same pinch is horizontal.
+        let settings = GraspSettings::default();
+        let cloud = PreparedCloud::new(&box_cloud([0.025, 0.025, 0.002], 0.002), &settings).unwrap();
+        let across = |down: &Vector3<f64>| {
+            contact_pairs(&cloud, 0.069, down, &settings)
+                .iter()
+                .filter(|pair| (pair.q - pair.p).normalize().z.abs() > 0.9)
+                .count()
+        };
+        assert_eq!(across(&-Vector3::z()), 0);
+        assert!(
+            across(&-Vector3::x()) > 0,
+            "standing on an edge, the thickness is a pinch"
+        );
     }
 
     #[test]
