@@ -32,7 +32,8 @@ use super::grasp::{GraspEvalError, GraspEvalOptions, ObjectBody, cameras_around,
 use super::verify::without_drop;
 use crate::geometry::{PointCloud, Pose};
 use crate::grasp::{Grasp, GraspContext, check_grasp, synthesize};
-use crate::planner::graph::rejection_name;
+use crate::planner::PlannerSettings;
+use crate::planner::graph::{check_goal_grasp, rejection_name};
 use crate::robot::obstacles::{CollisionScene, Obstacle, ObstacleSettings};
 use crate::seed;
 use crate::shapes::{Category, Shape, Split};
@@ -68,6 +69,11 @@ pub struct SuiteOptions {
     pub rests_tried: usize,
     /// Synthesised grasps executed in physics per rest. Default 8.
     pub grasps_tried: usize,
+    /// The planner's goal tolerance (its TCP lift, m): a target grasp counts as refused at the
+    /// start only when it is refused raised by up to this much too, so the planner's goal test
+    /// never finds a problem solved before its first step. Default
+    /// [`PlannerSettings::goal_lift`] (4 mm).
+    pub goal_lift: f64,
     /// The grasp simulation, the robot and the judge's physics.
     pub grasp: GraspEvalOptions,
 }
@@ -84,6 +90,7 @@ impl Default for SuiteOptions {
             min_turn_deg: 60.0,
             rests_tried: 6,
             grasps_tried: 8,
+            goal_lift: PlannerSettings::default().goal_lift,
             grasp: GraspEvalOptions::default(),
         }
     }
@@ -350,6 +357,7 @@ fn try_problem(
                         &judge,
                         render_seed,
                         context,
+                        options.goal_lift,
                     )? {
                         found = Some((*g, b));
                         break 'grasps;
@@ -399,7 +407,7 @@ fn try_problem(
                 )?;
                 // The target grasp must be refused where the target starts.
                 let refused = held.iter().find_map(|g| {
-                    check_grasp(g, &rest, &start_scene, context, None)
+                    check_goal_grasp(g, &rest, &start_scene, context, options.goal_lift)
                         .err()
                         .map(|why| (*g, why))
                 });
@@ -459,6 +467,7 @@ fn block(
     judge: &StabilityJudge,
     render_seed: u64,
     context: &GraspContext,
+    goal_lift: f64,
 ) -> Result<Option<(Pose, f64, crate::grasp::GraspRejection)>, SuiteError> {
     let centre = rest * shape.aabb().center();
     let finger = rest * finger;
@@ -490,7 +499,7 @@ fn block(
     }
     let clouds = render_pair(shape, rest, support, &pose, render_seed + 7)?;
     let scene = scene_with(clouds.get(1), &support.name);
-    Ok(check_grasp(grasp, rest, &scene, context, None)
+    Ok(check_goal_grasp(grasp, rest, &scene, context, goal_lift)
         .err()
         .map(|why| (pose, gap, why)))
 }
@@ -759,27 +768,29 @@ mod tests {
                     assert!(bare.is_ok(), "{}: refused on the bare table: {bare:?}", p.name);
                     let support = scene.objects[1].object_in_world;
                     let clouds = render_pair(&shapes[0], &start, &shapes[1], &support, 99).unwrap();
-                    let blocked = check_grasp(
+                    let blocked = check_goal_grasp(
                         &task.target_grasp,
                         &start,
                         &scene_with(clouds.get(1), "support"),
                         context,
-                        None,
+                        o.goal_lift,
                     );
                     assert!(
                         blocked.is_err(),
-                        "{}: the support does not block the target grasp",
+                        "{}: the support does not block the target grasp (raised up to the goal tolerance)",
                         p.name
                     );
                 }
                 ProblemKind::TurnOver => {
                     assert!(matches!(task.start, Start::Resting));
-                    let refused = check_grasp(
+                    // Refused raised up to the goal tolerance too: the planner's goal test
+                    // must not find the problem solved at the start.
+                    let refused = check_goal_grasp(
                         &task.target_grasp,
                         &start,
                         &CollisionScene::default(),
                         &o.grasp.context,
-                        None,
+                        o.goal_lift,
                     );
                     assert!(refused.is_err(), "{}: the target grasp is valid at the start", p.name);
                 }

@@ -192,6 +192,37 @@ impl PlannerSettings {
 /// Step of the goal tolerance's TCP lift, m.
 const GOAL_LIFT_STEP: f64 = 0.001;
 
+/// The target grasp checked on the object at `pose` within the goal tolerance: as it is, then
+/// with the TCP raised in 1 mm steps up to `lift` (a predicted pose is a few millimetres off; a
+/// pinch a little higher still holds). The first raise that is valid, else the unraised
+/// grasp's rejection. The planner's goal test, and the benchmark's check that a target grasp is
+/// not already reachable at the start, both use it, so a problem never starts at its goal.
+pub fn check_goal_grasp(
+    grasp: &Grasp,
+    pose: &Pose,
+    scene: &CollisionScene,
+    context: &GraspContext,
+    lift: f64,
+) -> Result<ReachedGrasp, GraspRejection> {
+    let steps = (lift / GOAL_LIFT_STEP).round() as usize;
+    let unraised = check_grasp(grasp, pose, scene, context, None);
+    if unraised.is_ok() {
+        return unraised;
+    }
+    (1..=steps)
+        .map(|i| {
+            check_grasp(
+                grasp,
+                &(Pose::translation(0.0, 0.0, i as f64 * GOAL_LIFT_STEP) * pose),
+                scene,
+                context,
+                None,
+            )
+        })
+        .find(Result::is_ok)
+        .unwrap_or(unraised)
+}
+
 /// Index of a pose in an object's pose table.
 pub type PoseId = usize;
 
@@ -284,6 +315,8 @@ struct TurnedRest {
     com: Point3<f64>,
     /// The lowest point of the (completed) cloud once turned, relative to `com`, m.
     lowest: f64,
+    /// The tilt the rest survives before it tips over an edge of its face, rad.
+    tip_angle: f64,
     /// The placer's score.
     score: f64,
 }
@@ -749,6 +782,7 @@ impl<'a> Planner<'a> {
                         .iter()
                         .map(|p| (rest.rotation * (p - com)).z)
                         .fold(f64::INFINITY, f64::min),
+                    tip_angle: rest.tip_angle(),
                     score: 0.0,
                 })
                 .collect(),
@@ -774,6 +808,7 @@ impl<'a> Planner<'a> {
             tracing::debug!(
                 object = %object.id,
                 scores = ?candidates.iter().map(|r| (r.score * 100.0).round() / 100.0).collect::<Vec<_>>(),
+                tip_deg = ?candidates.iter().map(|r| r.tip_angle.to_degrees().round()).collect::<Vec<_>>(),
                 "turned rests"
             );
         }
@@ -1052,20 +1087,13 @@ impl<'a> Planner<'a> {
         let t = self.problem.target;
         let scene = self.scene_without(node, t)?;
         let pose = self.pose(t, node.poses[t]);
-        // Within the tolerance: the TCP may sit up to `goal_lift` higher than the grasp says (a
-        // predicted pose is a few millimetres off; a pinch a little higher still holds).
-        let steps = (self.settings.goal_lift / GOAL_LIFT_STEP).round() as usize;
-        let mut result = Err(GraspRejection::Degenerate);
-        for i in 0..=steps {
-            let raised = Pose::translation(0.0, 0.0, i as f64 * GOAL_LIFT_STEP) * pose;
-            let r = check_grasp(&self.problem.target_grasp, &raised, &scene, self.context, None);
-            if i == 0 || r.is_ok() {
-                result = r;
-            }
-            if result.is_ok() {
-                break;
-            }
-        }
+        let result = check_goal_grasp(
+            &self.problem.target_grasp,
+            &pose,
+            &scene,
+            self.context,
+            self.settings.goal_lift,
+        );
         tracing::debug!(
             turn_deg = (pose.rotation.inverse() * nalgebra::Vector3::z())
                 .angle(&(self.problem.initial.poses[t].rotation.inverse() * nalgebra::Vector3::z()))
