@@ -67,7 +67,7 @@ pub struct VerifyOptions {
     /// The registration's settings.
     pub icp: IcpSettings,
     /// With re-perception, the target grasp may be executed with the TCP raised by up to this,
-    /// m (the planner's goal tolerance). Default 0.004.
+    /// m. Default the planner's goal tolerance, [`crate::planner::PlannerSettings::goal_lift`] (4 mm).
     pub goal_lift: f64,
 }
 
@@ -82,7 +82,7 @@ impl Default for VerifyOptions {
             grasp_tolerance_rad: 15f64.to_radians(),
             reperceive: true,
             icp: IcpSettings::default(),
-            goal_lift: 0.004,
+            goal_lift: crate::planner::PlannerSettings::default().goal_lift,
         }
     }
 }
@@ -338,9 +338,7 @@ pub fn verify_plan(
         // The executor re-checks the target grasp where it now sees the target (the table only:
         // the other objects have not moved since the plan), within the planner's tolerance.
         let table = crate::robot::obstacles::CollisionScene::default();
-        let lifts = (0..=(options.goal_lift / 0.001).round() as usize).map(|i| i as f64 * 0.001);
-        let valid = lifts
-            .map(|d| Pose::translation(0.0, 0.0, d) * estimated)
+        let valid = crate::planner::graph::goal_raises(&estimated, options.goal_lift)
             .find(|p| check_grasp(&plan.target_grasp, p, &table, context, None).is_ok());
         match valid {
             Some(p) => aim = p,

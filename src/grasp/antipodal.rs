@@ -453,7 +453,7 @@ pub(crate) mod tests {
             cloud.centroid
         );
         let pairs = contact_pairs(&cloud, 0.069, &-Vector3::z(), &settings);
-        // Vertical pairs need a finger under the object (the table rejects them later).
+        // A hand from above takes the pairs that close near the horizontal.
         let horizontal = |pair: &&ContactPair| (pair.q - pair.p).normalize().z.abs() < 0.5;
         let best = pairs.iter().find(horizontal).expect("horizontal pairs");
         let u = (best.q - best.p).normalize();

@@ -192,11 +192,18 @@ impl PlannerSettings {
 /// Step of the goal tolerance's TCP lift, m.
 const GOAL_LIFT_STEP: f64 = 0.001;
 
-/// The target grasp checked on the object at `pose` within the goal tolerance: as it is, then
-/// with the TCP raised in 1 mm steps up to `lift` (a predicted pose is a few millimetres off; a
-/// pinch a little higher still holds). The first raise that is valid, else the unraised
-/// grasp's rejection. The planner's goal test, and the benchmark's check that a target grasp is
-/// not already reachable at the start, both use it, so a problem never starts at its goal.
+/// The object poses the goal tolerance tries, in order: `pose` as it is, then raised in 1 mm
+/// steps up to `lift` (a predicted pose is a few millimetres off; a pinch a little higher still
+/// holds).
+pub fn goal_raises(pose: &Pose, lift: f64) -> impl Iterator<Item = Pose> + '_ {
+    let steps = (lift / GOAL_LIFT_STEP).round() as usize;
+    (0..=steps).map(move |i| Pose::translation(0.0, 0.0, i as f64 * GOAL_LIFT_STEP) * pose)
+}
+
+/// The target grasp checked on the object at `pose` within the goal tolerance
+/// ([`goal_raises`]): the first raise that is valid, else the unraised grasp's rejection. The
+/// planner's goal test, and the benchmark's check that a target grasp is not already reachable
+/// at the start, both use it, so a problem never starts at its goal.
 pub fn check_goal_grasp(
     grasp: &Grasp,
     pose: &Pose,
@@ -204,23 +211,15 @@ pub fn check_goal_grasp(
     context: &GraspContext,
     lift: f64,
 ) -> Result<ReachedGrasp, GraspRejection> {
-    let steps = (lift / GOAL_LIFT_STEP).round() as usize;
-    let unraised = check_grasp(grasp, pose, scene, context, None);
-    if unraised.is_ok() {
-        return unraised;
+    let mut unraised = None;
+    for raised in goal_raises(pose, lift) {
+        let checked = check_grasp(grasp, &raised, scene, context, None);
+        if checked.is_ok() {
+            return checked;
+        }
+        unraised.get_or_insert(checked);
     }
-    (1..=steps)
-        .map(|i| {
-            check_grasp(
-                grasp,
-                &(Pose::translation(0.0, 0.0, i as f64 * GOAL_LIFT_STEP) * pose),
-                scene,
-                context,
-                None,
-            )
-        })
-        .find(Result::is_ok)
-        .unwrap_or(unraised)
+    unraised.unwrap_or(Err(GraspRejection::Degenerate))
 }
 
 /// Index of a pose in an object's pose table.
