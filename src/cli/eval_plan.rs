@@ -99,6 +99,8 @@ pub fn run(args: EvalPlanArgs) -> anyhow::Result<()> {
         proposals: args.proposals,
         turned_rests_per_support: args.placement.turned_rests,
         start_grasps_per_object: args.placement.start_grasps,
+        start_grasps_when_unpickable: args.placement.unpickable_grasps,
+        leans_per_support: args.placement.leans,
         turn_grasps: args.placement.turn_grasps,
         share_table_queries: !args.placement.query_every_patch,
         max_steps: args.max_steps,
@@ -195,6 +197,8 @@ pub fn run(args: EvalPlanArgs) -> anyhow::Result<()> {
         "proposals": args.proposals,
         "turned_rests": args.placement.turned_rests,
         "start_grasps": args.placement.start_grasps,
+        "unpickable_grasps": args.placement.unpickable_grasps,
+        "leans": args.placement.leans,
         "turn_grasps": args.placement.turn_grasps,
         "query_every_patch": args.placement.query_every_patch,
         "cem_iterations": args.cem_iterations,
@@ -208,7 +212,7 @@ pub fn run(args: EvalPlanArgs) -> anyhow::Result<()> {
     });
     let report = PlanSuiteReport::new(&searches, outcomes, protocol);
     let command = format!(
-        "regrasp eval plan --problems {} --seed {} --split {} --kinds {} --searches {} --proposals {} --turned-rests {} --start-grasps {} --turn-grasps {}{} --cem-iterations {} --max-steps {} --time-budget {} --trials {} --replans {} --backend {} --jobs {} --out {}",
+        "regrasp eval plan --problems {} --seed {} --split {} --kinds {} --searches {} --proposals {} --turned-rests {} --start-grasps {} --unpickable-grasps {} --leans {} --turn-grasps {}{} --cem-iterations {} --max-steps {} --time-budget {} --trials {} --replans {} --backend {} --jobs {} --out {}",
         args.problems,
         args.seed,
         args.split,
@@ -217,6 +221,8 @@ pub fn run(args: EvalPlanArgs) -> anyhow::Result<()> {
         args.proposals,
         args.placement.turned_rests,
         args.placement.start_grasps,
+        args.placement.unpickable_grasps,
+        args.placement.leans,
         args.placement.turn_grasps,
         if args.placement.query_every_patch {
             " --query-every-patch"

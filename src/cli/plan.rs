@@ -114,6 +114,8 @@ pub fn run(args: PlanArgs) -> anyhow::Result<()> {
         proposals: args.proposals,
         turned_rests_per_support: args.placement.turned_rests,
         start_grasps_per_object: args.placement.start_grasps,
+        start_grasps_when_unpickable: args.placement.unpickable_grasps,
+        leans_per_support: args.placement.leans,
         turn_grasps: args.placement.turn_grasps,
         share_table_queries: !args.placement.query_every_patch,
         move_others: !args.target_only,

@@ -14,6 +14,14 @@ pub struct PlacementFlags {
     /// Grasps synthesised where a resting object was observed, merged into its grasps (0: none).
     #[arg(long, default_value_t = PlannerSettings::default().start_grasps_per_object)]
     pub start_grasps: usize,
+    /// Grasps synthesised where a resting object was observed when none of its own picks it
+    /// there (0: none).
+    #[arg(long, default_value_t = PlannerSettings::default().start_grasps_when_unpickable)]
+    pub unpickable_grasps: usize,
+    /// Lean placements (stood steeply against another object, the lower end on the table) added
+    /// to each query on an object (0: none).
+    #[arg(long, default_value_t = PlannerSettings::default().leans_per_support)]
+    pub leans: usize,
     /// Grasps chosen from above at both ends for a move that turns an object over, tried when
     /// none of its list makes the move (0: none).
     #[arg(long, default_value_t = PlannerSettings::default().turn_grasps)]

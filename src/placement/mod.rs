@@ -19,6 +19,7 @@ pub mod cem;
 mod engine;
 pub mod grouping;
 pub mod jiang;
+pub mod lean;
 pub mod learned;
 mod manifest;
 pub mod models;

@@ -16,7 +16,7 @@ use crate::geometry::{Frame, PointCloud, Pose};
 use crate::grasp::{
     Grasp, GraspContext, GraspRejection, ReachedGrasp, TurnGrasps, check_grasp, object_grasps, synthesize,
 };
-use crate::placement::{PlacementQuery, Placer, ScoredPlacement, rests};
+use crate::placement::{PlacementQuery, Placer, ScoredPlacement, lean, rests};
 use crate::robot::Joints;
 use crate::robot::collision::{CheckOptions, Support as HeldSupport};
 use crate::robot::obstacles::{CollisionScene, HeldObject, Obstacle, ObstacleSettings};
@@ -44,6 +44,10 @@ pub struct PlannerSettings {
     /// A hull face counts as a turned rest when putting it down turns the object's up direction
     /// by at least this much, deg (smaller turns the network proposes itself). Default 30.
     pub min_rest_turn_deg: f64,
+    /// Most lean placements added to a query on another object (0: none): the object stood up
+    /// steeply against it, its lower end on the table ([`crate::placement::lean`]), so that a
+    /// half turn splits into two moves the hand can make. Default 8.
+    pub leans_per_support: usize,
     /// Grasps kept per object (best pairs first). Default 32.
     pub grasps_per_object: usize,
     /// Approach directions kept per contact pair, spread around the contact line. Default 4.
@@ -61,6 +65,14 @@ pub struct PlannerSettings {
     /// the train suite they found one more turn-over plan, whose pick slipped in physics, and
     /// lost a blocked problem to a pick that slipped.
     pub start_grasps_per_object: usize,
+    /// Grasps synthesised where a resting object was observed, tried for a move that turns it
+    /// over (like `turn_grasps`, after them) when none of its list picks it there on the bare
+    /// table. Default 8 (0: none). The list's approaches are spread around each contact line
+    /// for the far ends of moves, and a thin tool lying flat is picked only from nearly
+    /// straight above, which the spread may miss; without these it could not start a turn.
+    /// Only for turns: merged into every move (`start_grasps_per_object`), they made the train
+    /// suite's blocked problems move the target, whose picks slipped, instead of the support.
+    pub start_grasps_when_unpickable: usize,
     /// Whether one placement query per object serves every table patch (default true): the
     /// patches are the same flat square, the networks see both clouds centred, so a query on
     /// patch 0 holds on every patch once moved there (see `Planner::moved_to_patch`), at a
@@ -102,11 +114,13 @@ impl Default for PlannerSettings {
             placements_per_support: 8,
             turned_rests_per_support: 6,
             min_rest_turn_deg: 30.0,
+            leans_per_support: 8,
             grasps_per_object: 32,
             approaches_per_pair: 4,
             turn_grasps: 8,
             max_turn_grasp_tilt_deg: 60.0,
             start_grasps_per_object: 0,
+            start_grasps_when_unpickable: 8,
             share_table_queries: true,
             table_regions: vec![[0.0, 0.0], [0.0, 0.18], [0.0, -0.18]],
             table_patch: 0.3,
@@ -370,10 +384,13 @@ pub struct Planner<'a> {
     obstacles: RefCell<HashMap<(usize, PoseId), Obstacle>>,
     grasps: RefCell<HashMap<usize, Vec<Grasp>>>,
     turn_grasps: RefCell<HashMap<usize, Rc<TurnGrasps>>>,
+    unpickable_grasps: RefCell<HashMap<usize, Rc<Vec<Grasp>>>>,
     held: RefCell<HashMap<usize, HeldObject>>,
     placements: RefCell<HashMap<PlacementKey, Vec<(PoseId, f64)>>>,
     turned: RefCell<HashMap<usize, Vec<TurnedRest>>>,
     table_queries: RefCell<HashMap<usize, TableQuery>>,
+    /// (object, pose id) of every lean placement: it touches the table and its support.
+    leaning: RefCell<std::collections::HashSet<(usize, PoseId)>>,
     /// The search's counters.
     pub counters: RefCell<Counters>,
 }
@@ -397,10 +414,12 @@ impl<'a> Planner<'a> {
             obstacles: RefCell::new(HashMap::new()),
             grasps: RefCell::new(HashMap::new()),
             turn_grasps: RefCell::new(HashMap::new()),
+            unpickable_grasps: RefCell::new(HashMap::new()),
             held: RefCell::new(HashMap::new()),
             placements: RefCell::new(HashMap::new()),
             turned: RefCell::new(HashMap::new()),
             table_queries: RefCell::new(HashMap::new()),
+            leaning: RefCell::new(std::collections::HashSet::new()),
             counters: RefCell::new(Counters::default()),
         })
     }
@@ -488,10 +507,7 @@ impl<'a> Planner<'a> {
         let started = Instant::now();
         let object = &self.problem.objects[k];
         let pose = self.problem.initial.poses[k];
-        let table = CollisionScene {
-            table_height: self.problem.table_height,
-            ..CollisionScene::default()
-        };
+        let table = self.bare_table();
         let mut grasps = object_grasps(
             &object.cloud_at(&pose),
             &pose,
@@ -602,10 +618,15 @@ impl<'a> Planner<'a> {
         let mut scored = scored;
         let turned = match support {
             Support::Table(i) => self.turned_rests(k, i, &query)?,
-            _ => Vec::new(),
+            Support::Object(_) => self.leans(k, &query),
+            Support::Hand => Vec::new(),
         };
         let accepted = accepted + turned.len();
         let turned_kept = turned.len();
+        let first_lean = match support {
+            Support::Object(_) => scored.len(),
+            _ => usize::MAX,
+        };
         scored.extend(turned);
         // How far each kept placement turns the object's up direction (diagnostics; tracing
         // evaluates it only when the event is enabled).
@@ -622,13 +643,18 @@ impl<'a> Planner<'a> {
         tracing::debug!(object = %object.id, turned_deg = ?turned_deg(&scored), "placements kept");
         let out: Vec<(PoseId, f64)> = scored
             .into_iter()
-            .map(|s| {
+            .enumerate()
+            .map(|(i, s)| {
                 let pose = s.placement * observed;
                 let pose = match support {
                     Support::Table(_) => self.above_table(k, pose),
                     _ => pose,
                 };
-                (self.intern(k, pose), s.score)
+                let id = self.intern(k, pose);
+                if i >= first_lean {
+                    self.leaning.borrow_mut().insert((k, id));
+                }
+                (id, s.score)
             })
             .collect();
         let mut counters = self.counters.borrow_mut();
@@ -724,6 +750,14 @@ impl<'a> Planner<'a> {
         }
     }
 
+    /// The table alone, as a collision scene.
+    fn bare_table(&self) -> CollisionScene {
+        CollisionScene {
+            table_height: self.problem.table_height,
+            ..CollisionScene::default()
+        }
+    }
+
     /// Whether object `k` is the target held in the hand at the start (observed there, not on
     /// the table).
     fn starts_in_hand(&self, k: usize) -> bool {
@@ -751,6 +785,53 @@ impl<'a> Planner<'a> {
         Ok(out)
     }
 
+    /// Object `k`'s points where it was observed, for its hull: an object resting on the table
+    /// has its unseen underside on the table, so the points' shadows there complete it (a held
+    /// object has no such floor).
+    fn completed_points(&self, k: usize, cloud: &PointCloud) -> Vec<Point3<f64>> {
+        let mut points: Vec<Point3<f64>> = cloud.points.iter().map(|p| p.cast::<f64>()).collect();
+        if !self.starts_in_hand(k) {
+            let table = self.problem.table_height;
+            let shadows: Vec<Point3<f64>> = points.iter().map(|p| Point3::new(p.x, p.y, table)).collect();
+            points.extend(shadows);
+        }
+        points
+    }
+
+    /// The lean placements of object `k` against the support of `query` (its cloud where the
+    /// support is now), at most `leans_per_support`, spread over their kinds
+    /// ([`lean::spread`]). Scored by their statics, not by the classifier: 1 − the friction
+    /// needed at the lower end (below 0.3 by construction), which ranks them; the classifier
+    /// never saw a table beside a support.
+    fn leans(&self, k: usize, query: &PlacementQuery) -> Vec<ScoredPlacement> {
+        if self.settings.leans_per_support == 0 {
+            return Vec::new();
+        }
+        let table = self.problem.table_height;
+        let object = self.completed_points(k, &query.object);
+        let Some(com) = rests::hull_centroid(&object) else {
+            return Vec::new();
+        };
+        let mut support: Vec<Point3<f64>> = query.support.points.iter().map(|p| p.cast::<f64>()).collect();
+        let shadows: Vec<Point3<f64>> = support.iter().map(|p| Point3::new(p.x, p.y, table)).collect();
+        support.extend(shadows);
+        let settings = lean::LeanSettings::default();
+        let all = lean::lean_placements(&object, &com, &support, table, &settings);
+        let kept = lean::spread(&all, self.settings.leans_per_support);
+        tracing::debug!(
+            object = %self.problem.objects[k].id,
+            found = all.len(),
+            friction = ?kept.iter().map(|l| (l.friction_needed * 100.0).round() / 100.0).collect::<Vec<_>>(),
+            "leans"
+        );
+        kept.into_iter()
+            .map(|l| ScoredPlacement {
+                placement: l.placement,
+                score: 1.0 - l.friction_needed,
+            })
+            .collect()
+    }
+
     /// The turned rests of object `k` that the placer scores above `threshold`, best first,
     /// computed once per object: on a flat table a rest's score does not depend on where it is
     /// put (the classifier sees both clouds centred) nor, for the classifier, much on its
@@ -762,13 +843,7 @@ impl<'a> Planner<'a> {
             return Ok(r.clone());
         }
         let table = self.problem.table_height;
-        let mut points: Vec<Point3<f64>> = query.object.points.iter().map(|p| p.cast::<f64>()).collect();
-        // An object resting on the table has its unseen underside on the table: the points'
-        // shadows there complete its hull (a held object has no such floor).
-        if !self.starts_in_hand(k) {
-            let shadows: Vec<Point3<f64>> = points.iter().map(|p| Point3::new(p.x, p.y, table)).collect();
-            points.extend(shadows);
-        }
+        let points = self.completed_points(k, &query.object);
         let min_turn = self.settings.min_rest_turn_deg.to_radians();
         let mut candidates: Vec<TurnedRest> = match rests::hull_centroid(&points) {
             Some(com) => rests::hull_rests(&points, &com, &rests::RestSettings::default())
@@ -891,25 +966,48 @@ impl<'a> Planner<'a> {
                 }
             })
             .collect();
+        tracing::trace!(
+            object = k,
+            support = ?support,
+            grasps = grasps.len(),
+            picks = picks.iter().filter(|p| p.is_some()).count(),
+            placements = placements.len(),
+            "edge group"
+        );
         // The held volume is built once per object; each grasp only changes its pose in the hand.
         let held = self.held(k)?;
         let mut out = Vec::new();
         for &(to, score) in placements {
             // The hand lets go a little above the predicted pose; the object drops onto it.
             let pose = Pose::translation(0.0, 0.0, self.settings.release_height) * self.pose(k, to);
+            let leaning = self.leaning.borrow().contains(&(k, to));
             let mut found = grasps
                 .iter()
                 .zip(&picks)
                 .filter(|(_, pick)| in_hand || pick.is_some())
-                .find_map(|(g, pick)| Some((*g, *pick, self.checked_place(g, &held, &pose, &scene, support)?)));
+                .find_map(|(g, pick)| {
+                    Some((
+                        *g,
+                        *pick,
+                        self.checked_place(g, &held, &pose, &scene, support, leaning)?,
+                    ))
+                });
             // A move that turns the object over may need a grasp that comes from above at both
             // ends, which the object's list rarely holds.
             if found.is_none() && !in_hand && self.turns_over(&from, &pose) {
                 found = self.turn_grasps_between(k, &from, &pose)?.into_iter().find_map(|g| {
                     let pick = check_grasp(&g, &from, &scene, self.context, None).ok()?;
-                    let place = self.checked_place(&g, &held, &pose, &scene, support)?;
+                    let place = self.checked_place(&g, &held, &pose, &scene, support, leaning)?;
                     self.counters.borrow_mut().turn_edges += 1;
                     Some((g, Some(pick), place))
+                });
+            }
+            if found.is_none() && !in_hand && self.turns_over(&from, &pose) {
+                found = self.unpickable_grasps(k)?.iter().find_map(|g| {
+                    let pick = check_grasp(g, &from, &scene, self.context, None).ok()?;
+                    let place = self.checked_place(g, &held, &pose, &scene, support, leaning)?;
+                    self.counters.borrow_mut().turn_edges += 1;
+                    Some((*g, Some(pick), place))
                 });
             }
             let Some((grasp, pick, place)) = found else {
@@ -944,11 +1042,13 @@ impl<'a> Planner<'a> {
         pose: &Pose,
         scene: &CollisionScene,
         support: Support,
+        leaning: bool,
     ) -> Option<ReachedGrasp> {
         self.counters.borrow_mut().edges_checked += 1;
-        match self.check_place(grasp, held, pose, scene, support) {
+        match self.check_place(grasp, held, pose, scene, support, leaning) {
             Ok(place) => Some(place),
             Err(r) => {
+                tracing::trace!(support = ?support, rejection = %r, "place refused");
                 *self
                     .counters
                     .borrow_mut()
@@ -981,10 +1081,7 @@ impl<'a> Planner<'a> {
                 let started = Instant::now();
                 let object = &self.problem.objects[k];
                 let pose = self.problem.initial.poses[k];
-                let table = CollisionScene {
-                    table_height: self.problem.table_height,
-                    ..CollisionScene::default()
-                };
+                let table = self.bare_table();
                 let pairs = TurnGrasps::new(&object.cloud_at(&pose), &pose, self.context, &table)
                     .map(Rc::new)
                     .map_err(|source| PlanError::Grasp {
@@ -1003,6 +1100,40 @@ impl<'a> Planner<'a> {
             self.settings.turn_grasps,
             self.settings.max_turn_grasp_tilt_deg.to_radians(),
         ))
+    }
+
+    /// Grasps of object `k` synthesised where it was observed, when none of its list picks it
+    /// there on the bare table ([`PlannerSettings::start_grasps_when_unpickable`]); empty
+    /// otherwise. Found once.
+    fn unpickable_grasps(&self, k: usize) -> Result<Rc<Vec<Grasp>>, PlanError> {
+        if let Some(g) = self.unpickable_grasps.borrow().get(&k) {
+            return Ok(g.clone());
+        }
+        let list = self.grasps(k)?;
+        let started = Instant::now();
+        let object = &self.problem.objects[k];
+        let pose = self.problem.initial.poses[k];
+        let table = self.bare_table();
+        let n = self.settings.start_grasps_when_unpickable;
+        let pickable = || {
+            list.iter()
+                .any(|g| check_grasp(g, &pose, &table, self.context, None).is_ok())
+        };
+        let grasps = if n == 0 || self.starts_in_hand(k) || pickable() {
+            Vec::new()
+        } else {
+            synthesize(&object.cloud_at(&pose), &pose, self.context, &table, None, n)
+                .map_err(|source| PlanError::Grasp {
+                    object: object.id.clone(),
+                    source: Box::new(source),
+                })?
+                .grasps
+        };
+        tracing::debug!(object = %object.id, grasps = grasps.len(), "grasps for turning an unpickable object");
+        let grasps = Rc::new(grasps);
+        self.unpickable_grasps.borrow_mut().insert(k, grasps.clone());
+        self.counters.borrow_mut().grasp_synthesis_s += started.elapsed().as_secs_f64();
+        Ok(grasps)
     }
 
     /// Object `k`'s volume as held (object frame), built from its cloud once.
@@ -1027,7 +1158,7 @@ impl<'a> Planner<'a> {
 
     /// The place of the object `held` (its volume) with `grasp` at `pose`: the hand and arm at the grasp and the
     /// pre-grasp ([`check_grasp`]), and the arm holding the object there, its contact with
-    /// `support` allowed.
+    /// `support` allowed (and with the table too when it is `leaning` there).
     fn check_place(
         &self,
         grasp: &Grasp,
@@ -1035,6 +1166,7 @@ impl<'a> Planner<'a> {
         pose: &Pose,
         scene: &CollisionScene,
         support: Support,
+        leaning: bool,
     ) -> Result<ReachedGrasp, GraspRejection> {
         let reached = check_grasp(grasp, pose, scene, self.context, None)?;
         let object_in_tcp = grasp.tcp_in_object().ok_or(GraspRejection::Degenerate)?.inverse();
@@ -1043,7 +1175,11 @@ impl<'a> Planner<'a> {
         let held_support = match support {
             Support::Object(j) => {
                 support_id = self.problem.objects[j].id.clone();
-                Some(HeldSupport::Obstacle(&support_id))
+                Some(if leaning {
+                    HeldSupport::Leaning(&support_id)
+                } else {
+                    HeldSupport::Obstacle(&support_id)
+                })
             }
             _ => Some(HeldSupport::Table),
         };
@@ -1117,10 +1253,7 @@ impl<'a> Planner<'a> {
     pub fn start_joints(&self) -> Joints {
         if let Start::InHand { grasp } = self.problem.start {
             let t = self.problem.target;
-            let scene = CollisionScene {
-                table_height: self.problem.table_height,
-                ..CollisionScene::default()
-            };
+            let scene = self.bare_table();
             if let Ok(r) = check_grasp(&grasp, &self.problem.initial.poses[t], &scene, self.context, None) {
                 return r.grasp_joints;
             }

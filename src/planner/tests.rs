@@ -240,6 +240,18 @@ impl Placer for UprightPlacer {
     }
 }
 
+/// The best-first plan of `task` with [`UprightPlacer`] and `settings`.
+fn plan_upright(
+    observation: &Observation,
+    task: &Task,
+    settings: PlannerSettings,
+) -> (Result<plan::Plan, NoPlan>, search::SearchStats) {
+    let context = GraspContext::default_2f85();
+    let problem = Problem::new(observation, task, context.max_width()).unwrap();
+    let planner = Planner::new(problem, settings, &UprightPlacer, &context).unwrap();
+    plan::plan(&planner, SearchKind::BestFirst).unwrap()
+}
+
 #[test]
 fn turned_rests_let_a_placer_that_keeps_the_face_up_turn_the_box_over() {
     let (observation, task) = held_box_to_grasp_from_below();
@@ -249,9 +261,7 @@ fn turned_rests_let_a_placer_that_keeps_the_face_up_turn_the_box_over() {
             turned_rests_per_support: turned,
             ..settings()
         };
-        let problem = Problem::new(&observation, &task, context.max_width()).unwrap();
-        let planner = Planner::new(problem, settings, &UprightPlacer, &context).unwrap();
-        plan::plan(&planner, SearchKind::BestFirst).unwrap()
+        plan_upright(&observation, &task, settings)
     };
     // Upright placements only: the box never turns, the grasp from below is never valid.
     let (plan, stats) = plan_with(0);
@@ -297,9 +307,7 @@ fn grasps_chosen_for_the_turn_turn_the_box_over_when_the_list_has_none() {
             turn_grasps,
             ..settings()
         };
-        let problem = Problem::new(&observation, &task, context.max_width()).unwrap();
-        let planner = Planner::new(problem, settings, &UprightPlacer, &context).unwrap();
-        plan::plan(&planner, SearchKind::BestFirst).unwrap()
+        plan_upright(&observation, &task, settings)
     };
     let (plan, stats) = plan_with(0);
     assert!(plan.is_err(), "{plan:?}; {stats:?}");
@@ -460,4 +468,73 @@ fn bad_tasks_are_named_errors() {
         Planner::new(problem, bad, &FaceDownPlacer, &context),
         Err(PlanError::BadSetting { field: "threshold", .. })
     ));
+}
+
+/// A bar 20 × 3 × 1.2 cm lying flat at the origin and a 10 × 10 × 9 cm block 18 cm beside it
+/// along y; the task: pinch the bar across its width from below (its +z), which only a bar
+/// turned well past a quarter allows.
+fn bar_beside_a_block() -> (Observation, Task) {
+    let bar = Pose::translation(0.0, 0.0, 0.006);
+    let block = Pose::translation(0.0, 0.18, 0.045);
+    let observation = Observation {
+        table_height: 0.0,
+        objects: vec![
+            ObservedObject {
+                id: "bar".into(),
+                cloud: box_cloud([0.1, 0.015, 0.006], 0.004).transformed(&bar, Frame::world()),
+                pose_estimate: bar,
+            },
+            ObservedObject {
+                id: "block".into(),
+                cloud: box_cloud([0.05, 0.05, 0.045], 0.005).transformed(&block, Frame::world()),
+                pose_estimate: block,
+            },
+        ],
+    };
+    let from_below = Grasp {
+        p: Point3::new(0.05, -0.015, 0.0),
+        q: Point3::new(0.05, 0.015, 0.0),
+        approach: Vector3::z(),
+        depth: 0.0,
+        quality: 1.0,
+    };
+    let task = Task {
+        target: "bar".into(),
+        target_grasp: from_below,
+        start: Start::Resting,
+    };
+    (observation, task)
+}
+
+#[test]
+fn a_bar_is_turned_over_by_leaning_it_on_a_block() {
+    let (observation, task) = bar_beside_a_block();
+    // The placer keeps the face up and no hull face is offered: only a lean turns the bar.
+    let plan_with = |leans: usize| {
+        let settings = PlannerSettings {
+            turned_rests_per_support: 0,
+            leans_per_support: leans,
+            ..settings()
+        };
+        plan_upright(&observation, &task, settings)
+    };
+    let (plan, stats) = plan_with(0);
+    assert!(plan.is_err(), "{plan:?}; {stats:?}");
+    let (plan, stats) = plan_with(PlannerSettings::default().leans_per_support);
+    let plan = plan.unwrap_or_else(|e| panic!("{e}; {stats:?}"));
+    let leans: Vec<_> = plan.steps.iter().filter(|s| s.support == "block").collect();
+    assert!(!leans.is_empty(), "{plan:?}");
+    for step in leans {
+        // Steep, its lower end on the table, its up direction turned by more than 60°.
+        let long = step.to.rotation * Vector3::x();
+        assert!(long.z.abs() > 0.9, "long axis {long:?}");
+        let lowest = box_cloud([0.1, 0.015, 0.006], 0.004)
+            .points
+            .iter()
+            .map(|p| (step.to * p.cast::<f64>()).z)
+            .fold(f64::INFINITY, f64::min);
+        assert!((0.0..0.004).contains(&lowest), "lower end at {lowest} m");
+    }
+    let last = plan.steps.last().map(|s| s.to).unwrap();
+    assert!((last.rotation * Vector3::z()).z < 0.5, "turned at the end: {last:?}");
 }

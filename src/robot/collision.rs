@@ -146,6 +146,8 @@ pub enum Support<'a> {
     Table,
     /// It rests on (or in) the obstacle with this id.
     Obstacle(&'a str),
+    /// It stands on the table and leans on the obstacle with this id: both contacts allowed.
+    Leaning(&'a str),
 }
 
 /// Per-check options of [`CollisionModel::check_with`].
@@ -547,8 +549,12 @@ impl CollisionModel {
                 pose,
                 aabb: shape.compute_aabb(&pose),
             };
-            let on_table = options.held_support == Some(Support::Table);
-            let skip = |o: &Obstacle| ignored(o) || options.held_support == Some(Support::Obstacle(o.id()));
+            let on_table = matches!(options.held_support, Some(Support::Table | Support::Leaning(_)));
+            let skip = |o: &Obstacle| {
+                ignored(o)
+                    || matches!(options.held_support,
+                        Some(Support::Obstacle(id) | Support::Leaning(id)) if id == o.id())
+            };
             let table_limit = (!on_table).then(|| scene.table_limit());
             self.against_scene(&pl, shape, table_limit, scene, skip, || Body::Held(held_id.to_string()))?;
             for (p, lp) in self.link_pieces.iter().zip(&placed) {
