@@ -101,6 +101,7 @@ pub fn run(args: EvalPlanArgs) -> anyhow::Result<()> {
         start_grasps_per_object: args.placement.start_grasps,
         start_grasps_when_unpickable: args.placement.unpickable_grasps,
         leans_per_support: args.placement.leans,
+        lean_trials: args.placement.lean_trials,
         turn_grasps: args.placement.turn_grasps,
         share_table_queries: !args.placement.query_every_patch,
         max_steps: args.max_steps,
@@ -199,6 +200,7 @@ pub fn run(args: EvalPlanArgs) -> anyhow::Result<()> {
         "start_grasps": args.placement.start_grasps,
         "unpickable_grasps": args.placement.unpickable_grasps,
         "leans": args.placement.leans,
+        "lean_trials": args.placement.lean_trials,
         "turn_grasps": args.placement.turn_grasps,
         "query_every_patch": args.placement.query_every_patch,
         "cem_iterations": args.cem_iterations,
@@ -212,7 +214,7 @@ pub fn run(args: EvalPlanArgs) -> anyhow::Result<()> {
     });
     let report = PlanSuiteReport::new(&searches, outcomes, protocol);
     let command = format!(
-        "regrasp eval plan --problems {} --seed {} --split {} --kinds {} --searches {} --proposals {} --turned-rests {} --start-grasps {} --unpickable-grasps {} --leans {} --turn-grasps {}{} --cem-iterations {} --max-steps {} --time-budget {} --trials {} --replans {} --backend {} --jobs {} --out {}",
+        "regrasp eval plan --problems {} --seed {} --split {} --kinds {} --searches {} --proposals {} --turned-rests {} --start-grasps {} --unpickable-grasps {} --leans {} --lean-trials {} --turn-grasps {}{} --cem-iterations {} --max-steps {} --time-budget {} --trials {} --replans {} --backend {} --jobs {} --out {}",
         args.problems,
         args.seed,
         args.split,
@@ -223,6 +225,7 @@ pub fn run(args: EvalPlanArgs) -> anyhow::Result<()> {
         args.placement.start_grasps,
         args.placement.unpickable_grasps,
         args.placement.leans,
+        args.placement.lean_trials,
         args.placement.turn_grasps,
         if args.placement.query_every_patch {
             " --query-every-patch"

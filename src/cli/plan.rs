@@ -116,6 +116,7 @@ pub fn run(args: PlanArgs) -> anyhow::Result<()> {
         start_grasps_per_object: args.placement.start_grasps,
         start_grasps_when_unpickable: args.placement.unpickable_grasps,
         leans_per_support: args.placement.leans,
+        lean_trials: args.placement.lean_trials,
         turn_grasps: args.placement.turn_grasps,
         share_table_queries: !args.placement.query_every_patch,
         move_others: !args.target_only,

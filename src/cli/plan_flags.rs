@@ -22,6 +22,10 @@ pub struct PlacementFlags {
     /// to each query on an object (0: none).
     #[arg(long, default_value_t = PlannerSettings::default().leans_per_support)]
     pub leans: usize,
+    /// Physics trials each lean must survive on the planner's own hull estimates before it is
+    /// offered (0: its statics alone).
+    #[arg(long, default_value_t = PlannerSettings::default().lean_trials)]
+    pub lean_trials: usize,
     /// Grasps chosen from above at both ends for a move that turns an object over, tried when
     /// none of its list makes the move (0: none).
     #[arg(long, default_value_t = PlannerSettings::default().turn_grasps)]

@@ -29,7 +29,6 @@
 //! and are confirmed stable by the judge.
 
 use super::grasp::{GraspEvalError, GraspEvalOptions, ObjectBody, cameras_around, settle_on_table, simulate_grasp};
-use super::verify::without_drop;
 use crate::geometry::{PointCloud, Pose};
 use crate::grasp::{Grasp, GraspContext, check_grasp, synthesize};
 use crate::planner::PlannerSettings;
@@ -295,7 +294,7 @@ fn try_problem(
     let support_category = supports[rng.random_range(0..supports.len())];
     let (instance, shape) = draw_instance(category, options.split, rng)?;
     let (support_instance, support) = draw_instance(support_category, options.split, rng)?;
-    let judge = StabilityJudge::new(without_drop(judge_settings));
+    let judge = StabilityJudge::new(judge_settings.without_drop());
 
     let (x, y) = (rng.random_range(-0.03..0.03), rng.random_range(-0.08..-0.04));
     let rest = settle_on_table(&shape, judge_settings, &yaw(rng), x, y, SETTLE_S)?;

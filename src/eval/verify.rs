@@ -89,15 +89,7 @@ impl Default for VerifyOptions {
 
 /// The judge's default settings with no extra drop.
 fn release_settings() -> JudgeSettings {
-    without_drop(&JudgeSettings::default())
-}
-
-/// `settings` releasing the object where it is (`drop_height` 0): the pose is judged as let go.
-pub(crate) fn without_drop(settings: &JudgeSettings) -> JudgeSettings {
-    let mut raw = settings.raw().clone();
-    raw.drop_height = 0.0;
-    // Every other field keeps its validated value, and 0 is in drop_height's range.
-    raw.validate(None).unwrap_or_else(|_| settings.clone())
+    JudgeSettings::default().without_drop()
 }
 
 /// What happened at one step.

@@ -21,6 +21,9 @@ use crate::robot::Joints;
 use crate::robot::collision::{CheckOptions, Support as HeldSupport};
 use crate::robot::obstacles::{CollisionScene, HeldObject, Obstacle, ObstacleSettings};
 use crate::seed;
+use crate::shapes::{ConvexPart, Shape};
+use crate::sim::judge::StabilityJudge;
+use crate::sim::settings::JudgeSettings;
 use nalgebra::{Point3, Vector3};
 use std::cell::RefCell;
 use std::collections::HashMap;
@@ -48,6 +51,13 @@ pub struct PlannerSettings {
     /// steeply against it, its lower end on the table ([`crate::placement::lean`]), so that a
     /// half turn splits into two moves the hand can make. Default 8.
     pub leans_per_support: usize,
+    /// Physics trials a lean must survive before it is offered, on the planner's own estimates
+    /// (the convex hulls of the two clouds, completed down to the table) with the verifier's
+    /// release and the judge's randomized friction, mass and push (0: the statics alone).
+    /// Default 0: on the train split's turn-over problems 3 trials verified as many plans (2 of
+    /// 18) and solved one fewer after planning again (a hammer lean that slid 30 mm and was
+    /// planned on from where it lay), at about 1 s more per search.
+    pub lean_trials: usize,
     /// Grasps kept per object (best pairs first). Default 32.
     pub grasps_per_object: usize,
     /// Approach directions kept per contact pair, spread around the contact line. Default 4.
@@ -115,6 +125,7 @@ impl Default for PlannerSettings {
             turned_rests_per_support: 6,
             min_rest_turn_deg: 30.0,
             leans_per_support: 8,
+            lean_trials: 0,
             grasps_per_object: 32,
             approaches_per_pair: 4,
             turn_grasps: 8,
@@ -235,6 +246,10 @@ pub fn check_goal_grasp(
     }
     unraised.unwrap_or(Err(GraspRejection::Degenerate))
 }
+
+/// Density of the planner's estimated hulls when physics judges a lean, kg/m³: a guess (a
+/// cloud shows no material); a lean's statics do not depend on it.
+const ESTIMATE_DENSITY: f64 = 1000.0;
 
 /// Index of a pose in an object's pose table.
 pub type PoseId = usize;
@@ -391,6 +406,8 @@ pub struct Planner<'a> {
     table_queries: RefCell<HashMap<usize, TableQuery>>,
     /// (object, pose id) of every lean placement: it touches the table and its support.
     leaning: RefCell<std::collections::HashSet<(usize, PoseId)>>,
+    /// Judges leans on the planner's estimated hulls (never the true meshes).
+    judge: StabilityJudge,
     /// The search's counters.
     pub counters: RefCell<Counters>,
 }
@@ -420,6 +437,7 @@ impl<'a> Planner<'a> {
             turned: RefCell::new(HashMap::new()),
             table_queries: RefCell::new(HashMap::new()),
             leaning: RefCell::new(std::collections::HashSet::new()),
+            judge: StabilityJudge::new(JudgeSettings::default().without_drop()),
             counters: RefCell::new(Counters::default()),
         })
     }
@@ -453,6 +471,12 @@ impl<'a> Planner<'a> {
     /// Pose `id` of object `k`.
     pub fn pose(&self, k: usize, id: PoseId) -> Pose {
         self.poses.borrow()[k][id]
+    }
+
+    /// Whether pose `id` of object `k` is a lean placement (it touches the table and its
+    /// support).
+    pub fn is_lean(&self, k: usize, id: PoseId) -> bool {
+        self.leaning.borrow().contains(&(k, id))
     }
 
     fn intern(&self, k: usize, pose: Pose) -> PoseId {
@@ -817,10 +841,16 @@ impl<'a> Planner<'a> {
         support.extend(shadows);
         let settings = lean::LeanSettings::default();
         let all = lean::lean_placements(&object, &com, &support, table, &settings);
-        let kept = lean::spread(&all, self.settings.leans_per_support);
+        let n = self.settings.leans_per_support;
+        let (kept, judged) = if self.settings.lean_trials == 0 {
+            (lean::spread(&all, n), 0)
+        } else {
+            self.judged_leans(k, &object, &support, &lean::spread(&all, all.len()), n)
+        };
         tracing::debug!(
             object = %self.problem.objects[k].id,
             found = all.len(),
+            judged,
             friction = ?kept.iter().map(|l| (l.friction_needed * 100.0).round() / 100.0).collect::<Vec<_>>(),
             "leans"
         );
@@ -830,6 +860,62 @@ impl<'a> Planner<'a> {
                 score: 1.0 - l.friction_needed,
             })
             .collect()
+    }
+
+    /// The first `n` of `leans` that stay in physics on the planner's estimates
+    /// ([`PlannerSettings::lean_trials`]), judging at most `2n`; and how many were judged. The
+    /// statics of [`lean`] hold for a point foot and a frictionless push, but not against
+    /// toppling sideways: a narrow object leaning on a round rim turns about its foot, meets the
+    /// rim farther out and leans lower, held only by friction.
+    fn judged_leans(
+        &self,
+        k: usize,
+        object: &[Point3<f64>],
+        support: &[Point3<f64>],
+        leans: &[lean::Lean],
+        n: usize,
+    ) -> (Vec<lean::Lean>, usize) {
+        // The judge's table top is z = 0.
+        let down = Pose::translation(0.0, 0.0, -self.problem.table_height);
+        let hull = |name: &str, points: &[Point3<f64>]| {
+            let vertices = points.iter().map(|p| down * p).collect();
+            Shape::from_parts(
+                name,
+                None,
+                vec![ConvexPart::new(vertices, ESTIMATE_DENSITY)],
+                ESTIMATE_DENSITY,
+            )
+            .ok()
+        };
+        let (Some(object_shape), Some(support_shape)) =
+            (hull("object estimate", object), hull("support estimate", support))
+        else {
+            return (Vec::new(), 0);
+        };
+        let mut kept = Vec::new();
+        let mut judged = 0;
+        for (i, l) in leans.iter().enumerate().take(2 * n) {
+            if kept.len() == n {
+                break;
+            }
+            judged += 1;
+            let released =
+                Pose::translation(0.0, 0.0, self.settings.release_height) * down * l.placement * down.inverse();
+            let stable = self
+                .judge
+                .judge_robust(
+                    Some(&support_shape),
+                    &object_shape,
+                    &released,
+                    self.settings.lean_trials,
+                    seed::derive(self.settings.seed, "planner/lean", (k * 1000 + i) as u64),
+                )
+                .is_ok_and(|v| v.stable);
+            if stable {
+                kept.push(*l);
+            }
+        }
+        (kept, judged)
     }
 
     /// The turned rests of object `k` that the placer scores above `threshold`, best first,
@@ -980,7 +1066,7 @@ impl<'a> Planner<'a> {
         for &(to, score) in placements {
             // The hand lets go a little above the predicted pose; the object drops onto it.
             let pose = Pose::translation(0.0, 0.0, self.settings.release_height) * self.pose(k, to);
-            let leaning = self.leaning.borrow().contains(&(k, to));
+            let leaning = self.is_lean(k, to);
             let mut found = grasps
                 .iter()
                 .zip(&picks)

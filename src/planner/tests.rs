@@ -510,17 +510,21 @@ fn bar_beside_a_block() -> (Observation, Task) {
 fn a_bar_is_turned_over_by_leaning_it_on_a_block() {
     let (observation, task) = bar_beside_a_block();
     // The placer keeps the face up and no hull face is offered: only a lean turns the bar.
-    let plan_with = |leans: usize| {
+    let plan_with = |leans: usize, lean_trials: usize| {
         let settings = PlannerSettings {
             turned_rests_per_support: 0,
             leans_per_support: leans,
+            lean_trials,
             ..settings()
         };
         plan_upright(&observation, &task, settings)
     };
-    let (plan, stats) = plan_with(0);
+    let (plan, stats) = plan_with(0, 0);
     assert!(plan.is_err(), "{plan:?}; {stats:?}");
-    let (plan, stats) = plan_with(PlannerSettings::default().leans_per_support);
+    // A bar on a block's straight edge stays in physics too (on the planner's estimates).
+    let (judged, stats) = plan_with(PlannerSettings::default().leans_per_support, 3);
+    assert!(judged.is_ok(), "{judged:?}; {stats:?}");
+    let (plan, stats) = plan_with(PlannerSettings::default().leans_per_support, 0);
     let plan = plan.unwrap_or_else(|e| panic!("{e}; {stats:?}"));
     let leans: Vec<_> = plan.steps.iter().filter(|s| s.support == "block").collect();
     assert!(!leans.is_empty(), "{plan:?}");
@@ -537,4 +541,36 @@ fn a_bar_is_turned_over_by_leaning_it_on_a_block() {
     }
     let last = plan.steps.last().map(|s| s.to).unwrap();
     assert!((last.rotation * Vector3::z()).z < 0.5, "turned at the end: {last:?}");
+}
+
+#[test]
+fn a_lean_on_a_round_rim_that_physics_topples_is_not_offered_when_judged() {
+    // The bar of `bar_beside_a_block` beside a cylinder of radius 4 cm, 9 cm tall, seen all
+    // round: a narrow bar on a round rim turns about its foot and falls.
+    let (mut observation, task) = bar_beside_a_block();
+    let mut points = Vec::new();
+    for i in 0..48 {
+        let phi = std::f32::consts::TAU * i as f32 / 48.0;
+        for k in 0..=18 {
+            points.push(Point3::new(0.04 * phi.cos(), 0.18 + 0.04 * phi.sin(), 0.005 * k as f32));
+        }
+    }
+    observation.objects[1].cloud = PointCloud::new(Frame::world(), points);
+    observation.objects[1].pose_estimate = Pose::translation(0.0, 0.18, 0.0);
+    let leans_kept = |lean_trials: usize| {
+        let settings = PlannerSettings {
+            turned_rests_per_support: 0,
+            lean_trials,
+            ..settings()
+        };
+        let context = GraspContext::default_2f85();
+        let problem = Problem::new(&observation, &task, context.max_width()).unwrap();
+        let planner = Planner::new(problem, settings, &UprightPlacer, &context).unwrap();
+        let placements = planner.placements(&planner.start(), 0, Support::Object(1)).unwrap();
+        placements.iter().filter(|(id, _)| planner.is_lean(0, *id)).count()
+    };
+    let unjudged = leans_kept(0);
+    let judged = leans_kept(3);
+    assert!(unjudged > 0, "the statics keep leans on the rim");
+    assert!(judged < unjudged, "physics keeps {judged} of {unjudged}");
 }

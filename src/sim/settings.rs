@@ -551,6 +551,15 @@ impl JudgeSettings {
         &self.raw
     }
 
+    /// These settings releasing the object where it is (`drop_height` 0): a pose judged as a
+    /// hand lets it go.
+    pub fn without_drop(&self) -> JudgeSettings {
+        let mut raw = self.raw.clone();
+        raw.drop_height = 0.0;
+        // Every other field keeps its validated value, and 0 is in drop_height's range.
+        raw.validate(None).unwrap_or_else(|_| self.clone())
+    }
+
     /// The settings as TOML text, loadable by [`JudgeSettings::from_toml`].
     pub fn to_toml(&self) -> String {
         toml::to_string(&self.raw).expect("judge settings always serialise to toml")
