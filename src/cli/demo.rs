@@ -198,7 +198,7 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
         index(&step.object).context("a planned object is not in the scene")?;
         let t = step.to.translation.vector;
         println!(
-            "  {}. {} the {} → on the {} at ({:.3}, {:.3}, {:.3}) m, score {:.2}",
+            "  {}. {} the {} → {} the {} at ({:.3}, {:.3}, {:.3}) m, score {:.2}",
             i + 1,
             if step.pick_joints.is_some() {
                 "pick"
@@ -206,6 +206,7 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
                 "place from the hand:"
             },
             step.object,
+            if step.leaning { "leaning on" } else { "on" },
             step.support,
             t.x,
             t.y,

@@ -180,7 +180,7 @@ pub fn run(args: PlanArgs) -> anyhow::Result<()> {
             for (i, s) in p.steps.iter().enumerate() {
                 let t = s.to.translation.vector;
                 println!(
-                    "  {}. {} {} → on {} at ({:.3}, {:.3}, {:.3}) (score {:.2})",
+                    "  {}. {} {} → {} {} at ({:.3}, {:.3}, {:.3}) (score {:.2})",
                     i + 1,
                     if s.pick_joints.is_some() {
                         "pick"
@@ -188,6 +188,7 @@ pub fn run(args: PlanArgs) -> anyhow::Result<()> {
                         "from the hand:"
                     },
                     s.object,
+                    if s.leaning { "leaning on" } else { "on" },
                     s.support,
                     t.x,
                     t.y,

@@ -526,6 +526,7 @@ mod tests {
                 from: *released,
                 to: *released,
                 support: "table".into(),
+                leaning: false,
                 score: 0.9,
                 pick_joints: None,
                 pick_pregrasp_joints: None,

@@ -24,6 +24,9 @@ pub struct PickPlace {
     pub to: Pose,
     /// What it is placed on: `table` or an object id.
     pub support: String,
+    /// Whether it is left leaning on `support`, its lower end on the table
+    /// ([`crate::placement::lean`]).
+    pub leaning: bool,
     /// The placement's stability score.
     pub score: f64,
     /// Arm configuration at the pick (`None`: the object starts in the hand), rad.
@@ -71,6 +74,7 @@ impl Plan {
                     "from": pose(&s.from),
                     "to": pose(&s.to),
                     "support": s.support,
+                    "leaning": s.leaning,
                     "score": s.score,
                     "pick_pregrasp_joints": s.pick_pregrasp_joints,
                     "pick_joints": s.pick_joints,
@@ -122,6 +126,7 @@ pub fn plan(planner: &Planner<'_>, kind: SearchKind) -> Result<(Result<Plan, NoP
                 Support::Object(j) => problem.objects[j].id.clone(),
                 _ => "table".to_string(),
             },
+            leaning: planner.is_lean(k, edge.to),
             score: edge.score,
             pick_joints: edge.pick.map(|p| p.grasp_joints),
             pick_pregrasp_joints: edge.pick.map(|p| p.pregrasp_joints),

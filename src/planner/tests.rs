@@ -528,6 +528,9 @@ fn a_bar_is_turned_over_by_leaning_it_on_a_block() {
     let plan = plan.unwrap_or_else(|e| panic!("{e}; {stats:?}"));
     let leans: Vec<_> = plan.steps.iter().filter(|s| s.support == "block").collect();
     assert!(!leans.is_empty(), "{plan:?}");
+    assert!(leans.iter().all(|s| s.leaning), "every step onto the block is a lean");
+    let json = plan.to_json(&stats);
+    assert!(json["steps"].as_array().unwrap().iter().any(|s| s["leaning"] == true));
     for step in leans {
         // Steep, its lower end on the table, its up direction turned by more than 60°.
         let long = step.to.rotation * Vector3::x();
