@@ -308,10 +308,12 @@ pub struct Counters {
     /// Placements accepted (score above threshold) over all queries.
     pub placements_accepted: usize,
     /// Placements kept as nodes (at most `placements_per_support` per query, plus the turned
-    /// rests).
+    /// rests and leans).
     pub placements_kept: usize,
     /// Of which: turned rests on the table (at most `turned_rests_per_support` per query).
     pub turned_rests_kept: usize,
+    /// Of which: leans on other objects (at most `leans_per_support` per query).
+    pub leans_kept: usize,
     /// Candidate edges (placement × grasp) checked.
     pub edges_checked: usize,
     /// Edges found valid.
@@ -373,6 +375,14 @@ struct TableQuery {
     accepted: usize,
     /// The query (the object's cloud, patch 0's).
     query: PlacementQuery,
+}
+
+/// `points` and their shadows on the table at `table` (z): the hull of a resting object's seen
+/// points, completed down to the table where its unseen underside is.
+fn with_shadows(mut points: Vec<Point3<f64>>, table: f64) -> Vec<Point3<f64>> {
+    let shadows: Vec<Point3<f64>> = points.iter().map(|p| Point3::new(p.x, p.y, table)).collect();
+    points.extend(shadows);
+    points
 }
 
 /// The (x, y) centre of a cloud's bounding box.
@@ -685,7 +695,10 @@ impl<'a> Planner<'a> {
         counters.placement_queries += usize::from(queried);
         counters.placements_accepted += accepted;
         counters.placements_kept += out.len();
-        counters.turned_rests_kept += turned_kept;
+        match support {
+            Support::Object(_) => counters.leans_kept += turned_kept,
+            _ => counters.turned_rests_kept += turned_kept,
+        }
         counters.placement_s += started.elapsed().as_secs_f64();
         tracing::debug!(
             object = %object.id,
@@ -813,13 +826,12 @@ impl<'a> Planner<'a> {
     /// has its unseen underside on the table, so the points' shadows there complete it (a held
     /// object has no such floor).
     fn completed_points(&self, k: usize, cloud: &PointCloud) -> Vec<Point3<f64>> {
-        let mut points: Vec<Point3<f64>> = cloud.points.iter().map(|p| p.cast::<f64>()).collect();
-        if !self.starts_in_hand(k) {
-            let table = self.problem.table_height;
-            let shadows: Vec<Point3<f64>> = points.iter().map(|p| Point3::new(p.x, p.y, table)).collect();
-            points.extend(shadows);
+        let points: Vec<Point3<f64>> = cloud.points.iter().map(|p| p.cast::<f64>()).collect();
+        if self.starts_in_hand(k) {
+            points
+        } else {
+            with_shadows(points, self.problem.table_height)
         }
-        points
     }
 
     /// The lean placements of object `k` against the support of `query` (its cloud where the
@@ -836,9 +848,8 @@ impl<'a> Planner<'a> {
         let Some(com) = rests::hull_centroid(&object) else {
             return Vec::new();
         };
-        let mut support: Vec<Point3<f64>> = query.support.points.iter().map(|p| p.cast::<f64>()).collect();
-        let shadows: Vec<Point3<f64>> = support.iter().map(|p| Point3::new(p.x, p.y, table)).collect();
-        support.extend(shadows);
+        // A support stands on the table: its hull goes down to it.
+        let support = with_shadows(query.support.points.iter().map(|p| p.cast::<f64>()).collect(), table);
         let settings = lean::LeanSettings::default();
         let all = lean::lean_placements(&object, &com, &support, table, &settings);
         let n = self.settings.leans_per_support;
@@ -1062,6 +1073,7 @@ impl<'a> Planner<'a> {
         );
         // The held volume is built once per object; each grasp only changes its pose in the hand.
         let held = self.held(k)?;
+        let mut unpickable_picks: Option<Vec<(Grasp, ReachedGrasp)>> = None;
         let mut out = Vec::new();
         for &(to, score) in placements {
             // The hand lets go a little above the predicted pose; the object drops onto it.
@@ -1089,11 +1101,19 @@ impl<'a> Planner<'a> {
                 });
             }
             if found.is_none() && !in_hand && self.turns_over(&from, &pose) {
-                found = self.unpickable_grasps(k)?.iter().find_map(|g| {
-                    let pick = check_grasp(g, &from, &scene, self.context, None).ok()?;
+                // Their picks are the same for every placement: checked once per group.
+                if unpickable_picks.is_none() {
+                    let picks: Vec<(Grasp, ReachedGrasp)> = self
+                        .unpickable_grasps(k)?
+                        .iter()
+                        .filter_map(|g| Some((*g, check_grasp(g, &from, &scene, self.context, None).ok()?)))
+                        .collect();
+                    unpickable_picks = Some(picks);
+                }
+                found = unpickable_picks.iter().flatten().find_map(|(g, pick)| {
                     let place = self.checked_place(g, &held, &pose, &scene, support, leaning)?;
                     self.counters.borrow_mut().turn_edges += 1;
-                    Some((*g, Some(pick), place))
+                    Some((*g, Some(*pick), place))
                 });
             }
             let Some((grasp, pick, place)) = found else {

@@ -526,6 +526,10 @@ fn a_bar_is_turned_over_by_leaning_it_on_a_block() {
     assert!(judged.is_ok(), "{judged:?}; {stats:?}");
     let (plan, stats) = plan_with(PlannerSettings::default().leans_per_support, 0);
     let plan = plan.unwrap_or_else(|e| panic!("{e}; {stats:?}"));
+    assert!(
+        stats.counters.leans_kept > 0 && stats.counters.turned_rests_kept == 0,
+        "{stats:?}"
+    );
     let leans: Vec<_> = plan.steps.iter().filter(|s| s.support == "block").collect();
     assert!(!leans.is_empty(), "{plan:?}");
     assert!(leans.iter().all(|s| s.leaning), "every step onto the block is a lean");
