@@ -100,6 +100,8 @@ pub fn run(args: EvalPlanArgs) -> anyhow::Result<()> {
         turned_rests_per_support: args.placement.turned_rests,
         start_grasps_per_object: args.placement.start_grasps,
         start_grasps_when_unpickable: args.placement.unpickable_grasps,
+        max_rest_tilt_deg: args.placement.max_rest_tilt,
+        observed_rests: args.placement.observed_rests,
         leans_per_support: args.placement.leans,
         lean_trials: args.placement.lean_trials,
         turn_grasps: args.placement.turn_grasps,
@@ -199,6 +201,8 @@ pub fn run(args: EvalPlanArgs) -> anyhow::Result<()> {
         "turned_rests": args.placement.turned_rests,
         "start_grasps": args.placement.start_grasps,
         "unpickable_grasps": args.placement.unpickable_grasps,
+        "max_rest_tilt_deg": args.placement.max_rest_tilt,
+        "observed_rests": args.placement.observed_rests,
         "leans": args.placement.leans,
         "lean_trials": args.placement.lean_trials,
         "turn_grasps": args.placement.turn_grasps,
@@ -214,7 +218,7 @@ pub fn run(args: EvalPlanArgs) -> anyhow::Result<()> {
     });
     let report = PlanSuiteReport::new(&searches, outcomes, protocol);
     let command = format!(
-        "regrasp eval plan --problems {} --seed {} --split {} --kinds {} --searches {} --proposals {} --turned-rests {} --start-grasps {} --unpickable-grasps {} --leans {} --lean-trials {} --turn-grasps {}{} --cem-iterations {} --max-steps {} --time-budget {} --trials {} --replans {} --backend {} --jobs {} --out {}",
+        "regrasp eval plan --problems {} --seed {} --split {} --kinds {} --searches {} --proposals {} --turned-rests {} --start-grasps {} --unpickable-grasps {} --observed-rests {} --max-rest-tilt {} --leans {} --lean-trials {} --turn-grasps {}{} --cem-iterations {} --max-steps {} --time-budget {} --trials {} --replans {} --backend {} --jobs {} --out {}",
         args.problems,
         args.seed,
         args.split,
@@ -224,6 +228,8 @@ pub fn run(args: EvalPlanArgs) -> anyhow::Result<()> {
         args.placement.turned_rests,
         args.placement.start_grasps,
         args.placement.unpickable_grasps,
+        args.placement.observed_rests,
+        args.placement.max_rest_tilt,
         args.placement.leans,
         args.placement.lean_trials,
         args.placement.turn_grasps,

@@ -115,6 +115,8 @@ pub fn run(args: PlanArgs) -> anyhow::Result<()> {
         turned_rests_per_support: args.placement.turned_rests,
         start_grasps_per_object: args.placement.start_grasps,
         start_grasps_when_unpickable: args.placement.unpickable_grasps,
+        max_rest_tilt_deg: args.placement.max_rest_tilt,
+        observed_rests: args.placement.observed_rests,
         leans_per_support: args.placement.leans,
         lean_trials: args.placement.lean_trials,
         turn_grasps: args.placement.turn_grasps,

@@ -18,6 +18,14 @@ pub struct PlacementFlags {
     /// there (0: none).
     #[arg(long, default_value_t = PlannerSettings::default().start_grasps_when_unpickable)]
     pub unpickable_grasps: usize,
+    /// Headings at which a table query of an object observed resting on the table also offers
+    /// that rest at the patch centre (0: none, at most 4).
+    #[arg(long, default_value_t = PlannerSettings::default().observed_rests)]
+    pub observed_rests: usize,
+    /// Keep a learned table placement of an object observed on the table only when it puts a
+    /// resting face of the object's hull down to within this angle, deg (0: no check).
+    #[arg(long, default_value_t = PlannerSettings::default().max_rest_tilt_deg)]
+    pub max_rest_tilt: f64,
     /// Lean placements (stood steeply against another object, the lower end on the table) added
     /// to each query on an object (0: none).
     #[arg(long, default_value_t = PlannerSettings::default().leans_per_support)]

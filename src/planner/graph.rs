@@ -47,6 +47,21 @@ pub struct PlannerSettings {
     /// A hull face counts as a turned rest when putting it down turns the object's up direction
     /// by at least this much, deg (smaller turns the network proposes itself). Default 30.
     pub min_rest_turn_deg: f64,
+    /// Headings at which a table query of an object observed resting on the table also offers
+    /// that rest, the observed orientation put down at the patch centre (0: none; at most 4,
+    /// 180° apart for 2), with the score 1: it was seen to rest so, on this table. For the
+    /// bowls of three blocked problems of the train suite (seed 3) the proposal network's only
+    /// accepted placements were tilted 34–47°, and they rolled, so the bowl standing in the way
+    /// of a target grasp could not be moved aside. Default 2.
+    pub observed_rests: usize,
+    /// A learned table placement of an object observed resting on the table is kept only when
+    /// its down direction is within this angle of a face the object can rest on: a stable face
+    /// of its cloud's convex hull completed down to the table ([`crate::placement::rests`]),
+    /// deg (0: no such check). The classifier scored a bowl tilted 38° onto its rim and foot at
+    /// 0.83; released there it rolled 31° (train suite, seed 3). An object observed in the hand
+    /// has no floor under its cloud, so its hull's faces are not its rests and it is not checked.
+    /// Default 15; valid [0, 90].
+    pub max_rest_tilt_deg: f64,
     /// Most lean placements added to a query on another object (0: none): the object stood up
     /// steeply against it, its lower end on the table ([`crate::placement::lean`]), so that a
     /// half turn splits into two moves the hand can make. Default 8.
@@ -124,6 +139,8 @@ impl Default for PlannerSettings {
             placements_per_support: 8,
             turned_rests_per_support: 6,
             min_rest_turn_deg: 30.0,
+            max_rest_tilt_deg: 15.0,
+            observed_rests: 2,
             leans_per_support: 8,
             lean_trials: 0,
             grasps_per_object: 32,
@@ -168,6 +185,12 @@ impl PlannerSettings {
                 self.min_rest_turn_deg,
                 "0 <= value <= 180 deg",
             ));
+        }
+        if !(0.0..=90.0).contains(&self.max_rest_tilt_deg) {
+            return Err(bad("max_rest_tilt_deg", self.max_rest_tilt_deg, "0 <= value <= 90 deg"));
+        }
+        if self.observed_rests > 4 {
+            return Err(bad("observed_rests", self.observed_rests as f64, "0 <= value <= 4"));
         }
         if self.grasps_per_object == 0 {
             return Err(bad("grasps_per_object", 0.0, ">= 1"));
@@ -307,11 +330,16 @@ pub struct Counters {
     pub placement_queries: usize,
     /// Placements accepted (score above threshold) over all queries.
     pub placements_accepted: usize,
+    /// Learned table placements above the threshold refused because no resting face of the
+    /// object's hull lies within `max_rest_tilt_deg` of their down direction.
+    pub placements_off_rest: usize,
     /// Placements kept as nodes (at most `placements_per_support` per query, plus the turned
     /// rests and leans).
     pub placements_kept: usize,
     /// Of which: turned rests on the table (at most `turned_rests_per_support` per query).
     pub turned_rests_kept: usize,
+    /// Of which: observed rests on the table (`observed_rests` per query).
+    pub observed_rests_kept: usize,
     /// Of which: leans on other objects (at most `leans_per_support` per query).
     pub leans_kept: usize,
     /// Candidate edges (placement × grasp) checked.
@@ -366,6 +394,19 @@ impl TurnedRest {
     }
 }
 
+/// An object's hull as the planner estimates it, computed once per object (see
+/// [`Planner::object_hull`]).
+struct ObjectHull {
+    /// The observed cloud's points, world frame; a resting object's with their shadows on the
+    /// table (its unseen underside is there).
+    points: Vec<Point3<f64>>,
+    /// The centre of the points' solid convex hull, the centre of mass estimate; `None` when
+    /// the hull has no volume.
+    com: Option<Point3<f64>>,
+    /// Every rest of the hull ([`rests::hull_rests`] without a count limit), steadiest first.
+    rests: Vec<rests::Rest>,
+}
+
 /// An object's table query, shared by the patches (see `share_table_queries`).
 #[derive(Clone, Debug)]
 struct TableQuery {
@@ -414,6 +455,7 @@ pub struct Planner<'a> {
     placements: RefCell<HashMap<PlacementKey, Vec<(PoseId, f64)>>>,
     turned: RefCell<HashMap<usize, Vec<TurnedRest>>>,
     table_queries: RefCell<HashMap<usize, TableQuery>>,
+    hulls: RefCell<HashMap<usize, Rc<ObjectHull>>>,
     /// (object, pose id) of every lean placement: it touches the table and its support.
     leaning: RefCell<std::collections::HashSet<(usize, PoseId)>>,
     /// Judges leans on the planner's estimated hulls (never the true meshes).
@@ -446,6 +488,7 @@ impl<'a> Planner<'a> {
             placements: RefCell::new(HashMap::new()),
             turned: RefCell::new(HashMap::new()),
             table_queries: RefCell::new(HashMap::new()),
+            hulls: RefCell::new(HashMap::new()),
             leaning: RefCell::new(std::collections::HashSet::new()),
             judge: StabilityJudge::new(JudgeSettings::default().without_drop()),
             counters: RefCell::new(Counters::default()),
@@ -645,13 +688,23 @@ impl<'a> Planner<'a> {
                     support: support_cloud,
                 };
                 let index = seed::derive(k as u64, &seed_tag, support_pose.unwrap_or(0) as u64);
-                let (scored, accepted) = self.query(k, &query, &support_name, index)?;
+                let on_table = matches!(support, Support::Table(_));
+                let (scored, accepted) = self.query(k, &query, &support_name, index, on_table)?;
                 (scored, accepted, query, true)
             }
         };
         let mut scored = scored;
+        let observed_rests = match support {
+            Support::Table(i) => self.observed_rests(k, i),
+            _ => Vec::new(),
+        };
+        let observed_kept = observed_rests.len();
         let turned = match support {
-            Support::Table(i) => self.turned_rests(k, i, &query)?,
+            Support::Table(i) => {
+                let mut rests = observed_rests;
+                rests.extend(self.turned_rests(k, i, &query)?);
+                rests
+            }
             Support::Object(_) => self.leans(k, &query),
             Support::Hand => Vec::new(),
         };
@@ -697,7 +750,10 @@ impl<'a> Planner<'a> {
         counters.placements_kept += out.len();
         match support {
             Support::Object(_) => counters.leans_kept += turned_kept,
-            _ => counters.turned_rests_kept += turned_kept,
+            _ => {
+                counters.observed_rests_kept += observed_kept;
+                counters.turned_rests_kept += turned_kept - observed_kept;
+            }
         }
         counters.placement_s += started.elapsed().as_secs_f64();
         tracing::debug!(
@@ -714,14 +770,15 @@ impl<'a> Planner<'a> {
     }
 
     /// The placer's placements of object `k` for `query` (the network's seed from `index`):
-    /// those above `threshold`, best first, at most `placements_per_support`, and how many were
-    /// above `threshold`.
+    /// those above `threshold` (on the table, `on_table`: and within `max_rest_tilt_deg` of a
+    /// resting face), best first, at most `placements_per_support`, and how many were accepted.
     fn query(
         &self,
         k: usize,
         query: &PlacementQuery,
         support_name: &str,
         index: u64,
+        on_table: bool,
     ) -> Result<(Vec<ScoredPlacement>, usize), PlanError> {
         let mut rng = seed::rng(self.settings.seed, "planner/place", index);
         let mut scored = self
@@ -734,9 +791,51 @@ impl<'a> Planner<'a> {
             })?;
         scored.retain(|s| s.score > self.settings.threshold);
         let accepted = scored.len();
+        if on_table && let Some(faces) = self.rest_faces(k) {
+            let cos_max = self.settings.max_rest_tilt_deg.to_radians().cos();
+            scored.retain(|s| {
+                // The placed object's down direction in the query cloud's frame.
+                let down = s.placement.rotation.inverse() * -nalgebra::Vector3::z();
+                faces.iter().any(|n| n.dot(&down) >= cos_max)
+            });
+            self.counters.borrow_mut().placements_off_rest += accepted - scored.len();
+        }
+        let accepted = scored.len();
         scored.sort_by(|a, b| b.score.total_cmp(&a.score));
         scored.truncate(self.settings.placements_per_support);
         Ok((scored, accepted))
+    }
+
+    /// The outward normals of the faces object `k` can rest on (its query cloud's frame): the
+    /// stable faces of the hull of `query`'s object cloud completed down to the table. `None`
+    /// when placements are not checked: the check is off, the object was observed in the hand
+    /// (no floor completes its underside), or the hull has no volume.
+    fn rest_faces(&self, k: usize) -> Option<Vec<nalgebra::Vector3<f64>>> {
+        if self.settings.max_rest_tilt_deg <= 0.0 || self.starts_in_hand(k) {
+            return None;
+        }
+        let hull = self.object_hull(k);
+        hull.com?;
+        Some(hull.rests.iter().map(|r| r.normal).collect())
+    }
+
+    /// Object `k`'s [`ObjectHull`], from its cloud where it was observed (what every query of
+    /// `k` places), computed on first use.
+    fn object_hull(&self, k: usize) -> Rc<ObjectHull> {
+        if let Some(h) = self.hulls.borrow().get(&k) {
+            return Rc::clone(h);
+        }
+        let cloud = self.problem.objects[k].cloud_at(&self.problem.initial.poses[k]);
+        let points = self.completed_points(k, &cloud);
+        let com = rests::hull_centroid(&points);
+        let settings = rests::RestSettings {
+            max_rests: usize::MAX,
+            ..rests::RestSettings::default()
+        };
+        let rests = com.map_or_else(Vec::new, |c| rests::hull_rests(&points, &c, &settings));
+        let hull = Rc::new(ObjectHull { points, com, rests });
+        self.hulls.borrow_mut().insert(k, Rc::clone(&hull));
+        hull
     }
 
     /// Object `k`'s placements on the table, queried once on patch 0 (see
@@ -751,7 +850,7 @@ impl<'a> Planner<'a> {
             support: self.table_patch(0),
         };
         let index = seed::derive(k as u64, "table", 0);
-        let (kept, accepted) = self.query(k, &query, "table", index)?;
+        let (kept, accepted) = self.query(k, &query, "table", index, true)?;
         let q = TableQuery { kept, accepted, query };
         self.table_queries.borrow_mut().insert(k, q.clone());
         Ok((q, true))
@@ -801,6 +900,35 @@ impl<'a> Planner<'a> {
         k == self.problem.target && matches!(self.problem.start, Start::InHand { .. })
     }
 
+    /// Object `k`'s observed rest on table patch `i` (see [`PlannerSettings::observed_rests`]):
+    /// its observed orientation with the centre of its completed hull over the patch centre, at
+    /// `observed_rests` headings 360° / `observed_rests` apart (patch `i` starting at `i` × 90°).
+    /// None for an object observed in the hand.
+    fn observed_rests(&self, k: usize, i: usize) -> Vec<ScoredPlacement> {
+        let n = self.settings.observed_rests;
+        if n == 0 || self.starts_in_hand(k) {
+            return Vec::new();
+        }
+        let hull = self.object_hull(k);
+        let Some(com) = hull.com else {
+            return Vec::new();
+        };
+        let rest = TurnedRest {
+            rotation: nalgebra::UnitQuaternion::identity(),
+            com,
+            lowest: hull.points.iter().map(|p| p.z - com.z).fold(f64::INFINITY, f64::min),
+            tip_angle: 0.0,
+            score: 1.0,
+        };
+        let [cx, cy] = self.settings.table_regions[i];
+        (0..n)
+            .map(|j| ScoredPlacement {
+                placement: rest.at(cx, cy, self.problem.table_height, ((i + j * 4 / n) % 4) as u8),
+                score: rest.score,
+            })
+            .collect()
+    }
+
     /// The turned rests of object `k` on table patch `i`, at most `turned_rests_per_support`:
     /// each accepted rest of [`Planner::scored_rests`] put down at the patch centre, every rest
     /// at one heading before any at the next (90° apart, patch `i` starting at `i` × 90°), so
@@ -844,19 +972,20 @@ impl<'a> Planner<'a> {
             return Vec::new();
         }
         let table = self.problem.table_height;
-        let object = self.completed_points(k, &query.object);
-        let Some(com) = rests::hull_centroid(&object) else {
+        let hull = self.object_hull(k);
+        let object = &hull.points;
+        let Some(com) = hull.com else {
             return Vec::new();
         };
         // A support stands on the table: its hull goes down to it.
         let support = with_shadows(query.support.points.iter().map(|p| p.cast::<f64>()).collect(), table);
         let settings = lean::LeanSettings::default();
-        let all = lean::lean_placements(&object, &com, &support, table, &settings);
+        let all = lean::lean_placements(object, &com, &support, table, &settings);
         let n = self.settings.leans_per_support;
         let (kept, judged) = if self.settings.lean_trials == 0 {
             (lean::spread(&all, n), 0)
         } else {
-            self.judged_leans(k, &object, &support, &lean::spread(&all, all.len()), n)
+            self.judged_leans(k, object, &support, &lean::spread(&all, all.len()), n)
         };
         tracing::debug!(
             object = %self.problem.objects[k].id,
@@ -940,11 +1069,14 @@ impl<'a> Planner<'a> {
             return Ok(r.clone());
         }
         let table = self.problem.table_height;
-        let points = self.completed_points(k, &query.object);
+        let hull = self.object_hull(k);
+        let points = &hull.points;
         let min_turn = self.settings.min_rest_turn_deg.to_radians();
-        let mut candidates: Vec<TurnedRest> = match rests::hull_centroid(&points) {
-            Some(com) => rests::hull_rests(&points, &com, &rests::RestSettings::default())
-                .into_iter()
+        let mut candidates: Vec<TurnedRest> = match hull.com {
+            Some(com) => hull
+                .rests
+                .iter()
+                .take(rests::RestSettings::default().max_rests)
                 .filter(|rest| rest.normal.angle(&-nalgebra::Vector3::z()) >= min_turn)
                 .map(|rest| TurnedRest {
                     rotation: rest.rotation,

@@ -72,8 +72,11 @@ pub struct Found {
 #[derive(Clone, Debug, PartialEq, thiserror::Error, serde::Serialize)]
 #[non_exhaustive]
 pub enum NoPlan {
-    /// No placement query gave a placement above the threshold.
-    #[error("no stable placement found: {queries} placement queries, none scored above the threshold")]
+    /// No placement query gave a placement above the threshold (on the table: that also puts
+    /// a resting face of the object's hull down, see `PlannerSettings::max_rest_tilt_deg`).
+    #[error(
+        "no stable placement found: {queries} placement queries, none scored above the threshold (on the table: with a face the object can rest on down)"
+    )]
     NoStablePlacement {
         /// Queries run.
         queries: usize,

@@ -581,3 +581,172 @@ fn a_lean_on_a_round_rim_that_physics_topples_is_not_offered_when_judged() {
     assert!(unjudged > 0, "the statics keep leans on the rim");
     assert!(judged < unjudged, "physics keeps {judged} of {unjudged}");
 }
+
+/// [`FaceDownPlacer`]'s placements, each also tilted by 10° and by 30° about the world x axis
+/// through the placed centroid; every one scores 0.9.
+struct TiltingPlacer;
+
+impl Placer for TiltingPlacer {
+    fn name(&self) -> &'static str {
+        "tilting"
+    }
+
+    fn place(&self, query: &PlacementQuery, n: usize, rng: &mut Rng) -> Result<Vec<ScoredPlacement>, PlacementError> {
+        let n_points = query.object.len() as f64;
+        let centroid = Point3::from(
+            query
+                .object
+                .points
+                .iter()
+                .fold(Vector3::zeros(), |s, p| s + p.coords.cast::<f64>())
+                / n_points,
+        );
+        let mut out = Vec::new();
+        for s in FaceDownPlacer.place(query, usize::MAX, rng)? {
+            let placed = s.placement * centroid;
+            for deg in [0.0f64, 10.0, 30.0] {
+                let tilt = Pose::from_parts(
+                    Translation3::from(placed.coords),
+                    UnitQuaternion::from_axis_angle(&Vector3::x_axis(), deg.to_radians()),
+                ) * Translation3::from(-placed.coords);
+                out.push(ScoredPlacement {
+                    placement: tilt * s.placement,
+                    score: 0.9,
+                });
+            }
+        }
+        out.truncate(n);
+        Ok(out)
+    }
+}
+
+/// The 4 × 6 × 10 cm box of [`held_box`] standing on the table at `pose` (its centre, 5 cm up
+/// for an upright box), seen all round; the task: the top pinch, the box resting at the start.
+fn resting_box(pose: Pose) -> (Observation, Task) {
+    let observation = Observation {
+        table_height: 0.0,
+        objects: vec![ObservedObject {
+            id: "box".into(),
+            cloud: box_cloud([0.02, 0.03, 0.05], 0.005).transformed(&pose, Frame::world()),
+            pose_estimate: pose,
+        }],
+    };
+    let task = Task {
+        target: "box".into(),
+        target_grasp: top_pinch(),
+        start: Start::Resting,
+    };
+    (observation, task)
+}
+
+#[test]
+fn table_placements_that_put_no_resting_face_down_are_refused() {
+    // A box resting on the table: its cloud's hull, completed down to the table, has six faces
+    // to rest on; a placement tilted 30° off every one of them would roll or tip.
+    let (observation, task) = resting_box(Pose::translation(0.0, 0.0, 0.05));
+    let context = GraspContext::default_2f85();
+    let kept = |max_rest_tilt_deg: f64| {
+        let settings = PlannerSettings {
+            proposals: 200,
+            placements_per_support: 200,
+            turned_rests_per_support: 0,
+            observed_rests: 0,
+            max_rest_tilt_deg,
+            ..PlannerSettings::default()
+        };
+        let problem = Problem::new(&observation, &task, context.max_width()).unwrap();
+        let planner = Planner::new(problem, settings, &TiltingPlacer, &context).unwrap();
+        let start = planner.start();
+        let poses: Vec<Pose> = planner
+            .placements(&start, 0, Support::Table(0))
+            .unwrap()
+            .iter()
+            .map(|(id, _)| planner.pose(0, *id))
+            .collect();
+        let refused = planner.counters.borrow().placements_off_rest;
+        (poses, refused)
+    };
+    // The placer proposes the 24 face-down poses, each also tilted 10° and 30°.
+    let (all, refused) = kept(0.0);
+    assert_eq!((all.len(), refused), (72, 0), "no check: every placement is kept");
+    let (poses, refused) = kept(15.0);
+    assert_eq!(
+        (poses.len(), refused),
+        (48, 24),
+        "the 30° tilts are refused, the 10° kept"
+    );
+    for pose in &poses {
+        // The box frame's axes are its faces' normals: one of them points within 15° of down.
+        let down = pose.rotation.inverse() * -Vector3::z();
+        let off = [Vector3::x(), Vector3::y(), Vector3::z()]
+            .iter()
+            .map(|a| a.dot(&down).abs().acos().to_degrees())
+            .fold(f64::INFINITY, f64::min);
+        assert!(off <= 15.0 + 1e-6, "a kept placement is {off:.1}° off every face");
+    }
+}
+
+/// Proposes nothing and scores nothing: only the planner's own placements remain.
+struct NoPlacer;
+
+impl Placer for NoPlacer {
+    fn name(&self) -> &'static str {
+        "none"
+    }
+
+    fn place(
+        &self,
+        _query: &PlacementQuery,
+        _n: usize,
+        _rng: &mut Rng,
+    ) -> Result<Vec<ScoredPlacement>, PlacementError> {
+        Ok(Vec::new())
+    }
+}
+
+#[test]
+fn an_object_seen_resting_is_offered_its_rest_elsewhere_on_the_table() {
+    // A box standing on the table, yawed 30°; the placer proposes nothing.
+    let pose = Pose::from_parts(
+        Translation3::new(0.05, 0.0, 0.05),
+        UnitQuaternion::from_axis_angle(&Vector3::z_axis(), 30f64.to_radians()),
+    );
+    let (observation, task) = resting_box(pose);
+    let context = GraspContext::default_2f85();
+    let offered = |observed_rests: usize| {
+        let settings = PlannerSettings {
+            turned_rests_per_support: 0,
+            observed_rests,
+            ..PlannerSettings::default()
+        };
+        let problem = Problem::new(&observation, &task, context.max_width()).unwrap();
+        let planner = Planner::new(problem, settings, &NoPlacer, &context).unwrap();
+        let start = planner.start();
+        planner
+            .placements(&start, 0, Support::Table(1))
+            .unwrap()
+            .iter()
+            .map(|(id, score)| (planner.pose(0, *id), *score))
+            .collect::<Vec<_>>()
+    };
+    assert!(offered(0).is_empty(), "nothing proposed, nothing offered");
+    let rests = offered(2);
+    assert_eq!(rests.len(), 2);
+    let [cx, cy] = PlannerSettings::default().table_regions[1];
+    let mut yaws = Vec::new();
+    for (placed, score) in &rests {
+        assert_eq!(*score, 1.0);
+        // Standing as it was seen (its up still up), on the table, over patch 1's centre.
+        assert!((placed.rotation * Vector3::z()).angle(&Vector3::z()) < 1e-9);
+        let t = placed.translation.vector;
+        assert!((t.x - cx).abs() < 2e-3 && (t.y - cy).abs() < 2e-3, "{t}");
+        assert!((t.z - 0.05).abs() < 2e-3, "{t}");
+        yaws.push((placed.rotation * pose.rotation.inverse()).scaled_axis().z.to_degrees());
+    }
+    // Patch 1 starts a quarter turn on from the observed heading; the second is half a turn on.
+    yaws.sort_by(f64::total_cmp);
+    assert!(
+        (yaws[0] + 90.0).abs() < 1e-6 && (yaws[1] - 90.0).abs() < 1e-6,
+        "{yaws:?}"
+    );
+}
