@@ -29,12 +29,18 @@ fn grasps_on_rendered_clouds_hold_when_closed_on_the_true_mesh_and_lifted() {
         for t in &o.trials {
             // The pads closed on the object, not through it.
             assert!(t.closed_opening > 0.002, "{}: {t:?}", o.name);
+            // A held mug or bowl may swing in the pads, but not over onto its side.
+            assert!(t.tilt.is_finite() && t.tilt >= 0.0, "{}: {t:?}", o.name);
+            if t.held {
+                assert!(t.tilt < 0.6, "{}: held but turned {:.0}°", o.name, t.tilt.to_degrees());
+            }
         }
     }
     let held = report.overall.held_fraction().unwrap();
     assert!(held >= 0.9, "held {held}: {:#?}", report.categories);
     let md = report.to_markdown();
     assert!(md.contains("| mug |") && md.contains("| all |"), "{md}");
+    assert!(md.contains("median tilt held (°)"), "{md}");
 }
 
 #[test]

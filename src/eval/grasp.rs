@@ -233,6 +233,10 @@ pub struct GraspTrial {
     pub rise: f64,
     /// Distance between the pads after closing, m (0 means they closed on nothing).
     pub closed_opening: f64,
+    /// How far the object turned from its resting pose by the end of the hold, rad: how far
+    /// off a placement would be if the hand put it down as it holds it (a bowl or a box picked
+    /// by its rim swings in the pads).
+    pub tilt: f64,
 }
 
 /// Everything measured on one test object.
@@ -594,13 +598,23 @@ impl GraspEvalReport {
                 pct(t)
             ));
         }
-        s.push_str("\n## Objects\n\n| object | cloud points | pairs | grasps | rejected (own cloud / gripper / reach / arm) | synthesis ms | held / executed | rises (mm) |\n");
-        s.push_str("|---|---:|---:|---:|---|---:|---:|---|\n");
+        s.push_str("\n## Objects\n\n| object | cloud points | pairs | grasps | rejected (own cloud / gripper / reach / arm) | synthesis ms | held / executed | rises (mm) | median tilt held (°) |\n");
+        s.push_str("|---|---:|---:|---:|---|---:|---:|---|---:|\n");
         for o in &self.objects {
             let rises: Vec<String> = o.trials.iter().map(|t| format!("{:.0}", 1000.0 * t.rise)).collect();
+            let mut tilts: Vec<f64> = o
+                .trials
+                .iter()
+                .filter(|t| t.held)
+                .map(|t| t.tilt.to_degrees())
+                .collect();
+            tilts.sort_by(f64::total_cmp);
+            let tilt = tilts
+                .get(tilts.len() / 2)
+                .map_or("–".to_string(), |t| format!("{t:.1}"));
             let r = &o.rejections;
             s.push_str(&format!(
-                "| {} | {} | {} | {} | {} / {} / {} / {} | {:.1} | {} / {} | {} |\n",
+                "| {} | {} | {} | {} | {} / {} / {} / {} | {:.1} | {} / {} | {} | {} |\n",
                 o.name,
                 o.cloud_points,
                 o.pairs,
@@ -612,7 +626,8 @@ impl GraspEvalReport {
                 1000.0 * o.synthesis_seconds,
                 o.held(),
                 o.trials.len(),
-                rises.join(" ")
+                rises.join(" "),
+                tilt
             ));
         }
         s.push_str("\n## Protocol\n\n```json\n");

@@ -81,6 +81,7 @@ pub fn simulate_grasp(
         held: false,
         rise: 0.0,
         closed_opening: 0.0,
+        tilt: 0.0,
     };
     let Some(tcp_in_world) = grasp.tcp_in_world(object_in_world) else {
         return failed;
@@ -210,6 +211,12 @@ pub fn simulate_grasp(
         world.step();
     }
     let com_after = from_glam_point(world.bodies[object_body].center_of_mass());
+    let rest = to_glam_pose(object_in_world).rotation;
+    let tilt = f64::from(
+        (*world.bodies[object_body].rotation() * rest.inverse())
+            .to_axis_angle()
+            .1,
+    );
     let rise = com_after.z - com_before.z;
     let held = rise.is_finite() && rise >= options.held_fraction * options.lift_height;
     GraspTrial {
@@ -218,5 +225,6 @@ pub fn simulate_grasp(
         held,
         rise,
         closed_opening,
+        tilt,
     }
 }
