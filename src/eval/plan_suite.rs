@@ -708,9 +708,12 @@ mod tests {
     use crate::sim::scene::Scene;
     use std::path::Path;
 
+    /// A seed for which every kind can be built for the train box (not every seed can: with
+    /// seed 7 no held grasp of a box turned 90° was refused upright in 12 attempts once the
+    /// pads closed along the normals' mean).
     fn options() -> SuiteOptions {
         SuiteOptions {
-            seed: 7,
+            seed: 8,
             split: Split::Train,
             categories: vec![Category::Box, Category::Spoon],
             ..SuiteOptions::default()

@@ -187,11 +187,12 @@ pub struct ContactPair {
     pub i: usize,
     /// Index of the second contact.
     pub j: usize,
-    /// First contact, m.
+    /// First contact, m (for an antipodal pair, cloud point `i` moved onto the closing line
+    /// through the two points' midpoint).
     pub p: Point3<f64>,
-    /// Second contact, m.
+    /// Second contact, m (likewise for point `j`).
     pub q: Point3<f64>,
-    /// The larger of the two angles between a normal's line and the contact line, rad
+    /// The larger of the two angles between a normal's line and the line between the points, rad
     /// (≤ `atan(μ)`).
     pub angle: f64,
     /// The pair quality in [0, 1] (see [`contact_pairs`]).
@@ -213,8 +214,10 @@ impl ContactPair {
 ///
 /// A pair qualifies when its width lies in `[min_width, max_width]` (`max_width` is the widest
 /// contact distance the gripper can take with its clearance: stroke − 2 · clearance) and the
-/// contact line is within `atan(μ)` of both (unoriented) normals and more than about 26° from the
-/// vertical ([`MAX_VERTICAL_CLOSING_COS`]). Every anchor is paired with its
+/// line between the points is within `atan(μ)` of both (unoriented) normals. The pads close along
+/// the normals' mean ([`closing_line`]): the contacts keep their midpoint and distance and lie on
+/// that line, which must be more than about 26° from the vertical ([`MAX_VERTICAL_CLOSING_COS`]).
+/// Every anchor is paired with its
 /// best partner among all kept points, and of pairs whose midpoints fall in the same cell of edge
 /// `2 · support_radius` only the best, so the list spreads over the object.
 ///
@@ -255,14 +258,19 @@ pub fn contact_pairs(
                 continue;
             }
             let u = d / w;
+            let nj = &cloud.normals[j];
             let ci = ni.dot(&u).abs();
-            let cj = cloud.normals[j].dot(&u).abs();
-            if ci < cos_cone || cj < cos_cone || u.dot(&down32).abs() > MAX_VERTICAL_CLOSING_COS {
+            let cj = nj.dot(&u).abs();
+            if ci < cos_cone || cj < cos_cone {
+                continue;
+            }
+            let closing = closing_line(ni, nj, &u);
+            if closing.dot(&down32).abs() > MAX_VERTICAL_CLOSING_COS {
                 continue;
             }
             let angle = (ci.min(cj).min(1.0) as f64).acos();
-            let (a, b) = if i < j { (i, j) } else { (j, i) };
-            let pair = score(cloud, a, b, angle, cone, max_width, down);
+            let (a, b, closing) = if i < j { (i, j, closing) } else { (j, i, -closing) };
+            let pair = score(cloud, a, b, &closing.cast(), angle, cone, max_width, down);
             if slot.is_none_or(|best| pair.quality > best.quality) {
                 *slot = Some(pair);
             }
@@ -287,17 +295,37 @@ pub fn contact_pairs(
     pairs
 }
 
+/// The direction the pads close along for contacts whose unoriented normals are `ni`, `nj` and
+/// whose points lie along `u` (unit): the normals' mean, oriented along `u`.
+///
+/// Why not `u` itself: across a wall a few millimetres thick, the depth noise of the two points
+/// (about 1 mm at the working distance) tilts the line between them by 10–20°, and a flat pad
+/// closing along that line meets a flat wall on its edge. The normals, each fitted over a
+/// neighbourhood, follow the wall (on the training objects, seeds 0 and 1, box pinches whose
+/// line between the points was tilted ≥ 0.2 from the horizontal held 14 of 35, against 139 of
+/// 143 of the others). Falls back to `u` when the normals cancel.
+fn closing_line(ni: &Vector3<f32>, nj: &Vector3<f32>, u: &Vector3<f32>) -> Vector3<f32> {
+    let mean = ni * ni.dot(u).signum() + nj * nj.dot(u).signum();
+    mean.try_normalize(1e-6).unwrap_or(*u)
+}
+
+#[allow(clippy::too_many_arguments)]
 fn score(
     cloud: &PreparedCloud,
     i: usize,
     j: usize,
+    closing: &Vector3<f64>,
     angle: f64,
     cone: f64,
     max_width: f64,
     down: &Vector3<f64>,
 ) -> ContactPair {
-    let p = cloud.point(i);
-    let q = cloud.point(j);
+    // The contacts keep their midpoint and distance and turn onto the closing line.
+    let (a, b) = (cloud.point(i), cloud.point(j));
+    let mid = nalgebra::center(&a, &b);
+    let half = 0.5 * (b - a).norm();
+    let p = mid - closing * half;
+    let q = mid + closing * half;
     let antipodal = (1.0 - angle / cone).clamp(0.0, 1.0);
     ContactPair {
         i,
@@ -460,6 +488,39 @@ pub(crate) mod tests {
         let mid = nalgebra::center(&best.p, &best.q);
         assert!(u.x.abs() > 0.9, "the best pair closes along the handle: {best:?}");
         assert!(mid.x > 0.23, "the best pair is on the head: {best:?}");
+    }
+
+    #[test]
+    fn pads_close_along_the_wall_normal_not_the_tilted_line_between_noisy_points() {
+        // A wall 6 mm thick, its faces sampled every 2 mm with the far face's rows 1 mm higher
+        // (as depth noise and voxels leave them): every line between a point and its best
+        // partner across the wall tilts about 9.5°, inside the friction cone, while both faces'
+        // normals are horizontal.
+        let settings = GraspSettings {
+            voxel: 0.0,
+            ..GraspSettings::default()
+        };
+        let mut pts = Vec::new();
+        for (x, dz) in [(-0.003f32, 0.0f32), (0.003, 0.001)] {
+            for iy in 0..=20 {
+                for iz in 0..15 {
+                    pts.push(Point3::new(x, -0.02 + 0.002 * iy as f32, 0.002 * iz as f32 + dz));
+                }
+            }
+        }
+        let cloud = PreparedCloud::new(&PointCloud::new(Frame::named("object"), pts), &settings).unwrap();
+        let pairs = contact_pairs(&cloud, 0.069, &-Vector3::z(), &settings);
+        assert!(!pairs.is_empty());
+        for pair in &pairs {
+            let (a, b) = (cloud.point(pair.i), cloud.point(pair.j));
+            let between = (b - a).normalize();
+            assert!(between.z.abs() > 0.1, "the points' line tilts: {pair:?}");
+            let closing = (pair.q - pair.p).normalize();
+            assert!(closing.z.abs() < 0.02, "the pads close horizontally: {pair:?}");
+            assert!(closing.dot(&between) > 0.9, "p stays on i's side: {pair:?}");
+            assert!((pair.width() - (b - a).norm()).abs() < 1e-9);
+            assert!((nalgebra::center(&pair.p, &pair.q) - nalgebra::center(&a, &b)).norm() < 1e-9);
+        }
     }
 
     #[test]
