@@ -17,7 +17,7 @@
 use super::{GraspError, GraspSettings, MIN_CLOUD_POINTS};
 use crate::geometry::{PointCloud, PointIndex, estimate_normals, farthest_point_sample, voxel_downsample};
 use nalgebra::{Matrix3, Point3, Vector3};
-use std::collections::HashSet;
+use std::collections::{HashMap, HashSet};
 
 /// Weights of the pair quality (they sum to 1): antipodality, centrality, support, width.
 const W_ANTIPODAL: f64 = 0.45;
@@ -26,9 +26,11 @@ const W_SUPPORT: f64 = 0.15;
 const W_WIDTH: f64 = 0.10;
 /// Weight of the torque the pads' faces resist against the torsion about the closing line, which
 /// only friction resists: a face spreads its normal force over the pad's length, friction acts
-/// over a contact patch a few millimetres across (0.25 chosen on the training objects; 0.5 held
-/// 2 points fewer of their grasps, most of them a hammer's).
-const W_FACE_TORQUE: f64 = 0.25;
+/// over a contact patch a few millimetres across. Chosen on the training objects with the
+/// volume's [`MassEstimate`] (seeds 0 and 1, held of 783 / 791): 0.10 held 695 / 708, 0 697 /
+/// 708, 0.15 693 / 706, 0.25 691 / 700, 0.40 682 / 693. Kept above 0 because a face's resistance
+/// is finite: a heavy box held by one wall tilts in the pads.
+const W_FACE_TORQUE: f64 = 0.10;
 /// Largest |cos| between a closing line and the vertical: a nearly vertical pinch puts one pad
 /// under a surface the cameras above never see, so nothing checks the path that pad comes in on
 /// (of the training objects' top-10 grasps, seeds 0 and 1, 4 of the 17 such held, all on bowls,
@@ -56,8 +58,8 @@ pub struct PreparedCloud {
     pub centroid: Point3<f64>,
     /// Largest distance of a point from the centroid, m (> 0).
     pub radius: f64,
-    /// Covariance of the points about the centroid, m² (the spread the centre of mass may lie
-    /// anywhere within: a cloud shows shape, not density).
+    /// Covariance of the points about the centroid, m² (the fallback of
+    /// [`PreparedCloud::mass_estimate`] for a cloud on one plane).
     pub covariance: Matrix3<f64>,
 }
 
@@ -178,6 +180,106 @@ impl PreparedCloud {
     pub fn point(&self, i: usize) -> Point3<f64> {
         self.points[i].cast::<f64>()
     }
+
+    /// The volume under the seen surface for gravity along `down` (unit, cloud frame): columns
+    /// of [`MASS_COLUMN`] across, each solid from the cloud's lowest point up to the highest
+    /// point in it. Falls back to the points' centroid and covariance when that volume is empty
+    /// (every point at one height).
+    pub fn mass_estimate(&self, down: &Vector3<f64>) -> MassEstimate {
+        let of_points = MassEstimate {
+            centroid: self.centroid,
+            covariance: self.covariance,
+        };
+        let Some(down) = down.try_normalize(1e-12) else {
+            return of_points;
+        };
+        let helper = if down.x.abs() < 0.9 { Vector3::x() } else { Vector3::y() };
+        let e1 = down.cross(&helper).normalize();
+        let e2 = down.cross(&e1);
+        let up = -down;
+        let floor = self
+            .points
+            .iter()
+            .map(|p| p.cast::<f64>().coords.dot(&up))
+            .fold(f64::INFINITY, f64::min);
+        let mut columns: HashMap<(i64, i64), Column> = HashMap::new();
+        for p in &self.points {
+            let c = p.cast::<f64>().coords;
+            let (a, b, h) = (c.dot(&e1), c.dot(&e2), c.dot(&up));
+            let key = ((a / MASS_COLUMN).floor() as i64, (b / MASS_COLUMN).floor() as i64);
+            let column = columns.entry(key).or_insert(Column {
+                sum_a: 0.0,
+                sum_b: 0.0,
+                count: 0,
+                top: f64::NEG_INFINITY,
+            });
+            column.sum_a += a;
+            column.sum_b += b;
+            column.count += 1;
+            column.top = column.top.max(h);
+        }
+        // Sorted, so the sums below do not depend on the map's order.
+        let mut keys: Vec<(i64, i64)> = columns.keys().copied().collect();
+        keys.sort_unstable();
+        // (centre, height); a column's volume is its height times the (equal) cell area.
+        let solids: Vec<(Vector3<f64>, f64)> = keys
+            .iter()
+            .map(|k| &columns[k])
+            .map(|c| {
+                let n = c.count as f64;
+                let height = c.top - floor;
+                (
+                    e1 * (c.sum_a / n) + e2 * (c.sum_b / n) + up * (floor + 0.5 * height),
+                    height,
+                )
+            })
+            .filter(|&(_, height)| height > 0.0)
+            .collect();
+        let total: f64 = solids.iter().map(|s| s.1).sum();
+        if total <= 1e-9 {
+            return of_points;
+        }
+        let centroid = solids.iter().fold(Vector3::zeros(), |s, (m, h)| s + m * *h) / total;
+        // Each column adds its offset's spread plus its own: a square cell across, a uniform
+        // segment of its height along `up`.
+        let in_cell = (e1 * e1.transpose() + e2 * e2.transpose()) * (MASS_COLUMN * MASS_COLUMN / 12.0);
+        let covariance = solids.iter().fold(Matrix3::zeros(), |s, (m, h)| {
+            let d = m - centroid;
+            s + (d * d.transpose() + in_cell + up * up.transpose() * (h * h / 12.0)) * *h
+        }) / total;
+        MassEstimate {
+            centroid: Point3::from(centroid),
+            covariance,
+        }
+    }
+}
+
+/// Where the object's weight may act, estimated from its cloud for a given `down`: the centroid
+/// and covariance of the volume under the seen surface (each column of the cloud, seen from
+/// above, solid from the lowest point up to its highest), in the cloud's frame.
+///
+/// Why a volume, not the points: a cloud samples surface, and a thin handle has as much surface
+/// per length as a bulky head has per length of its top, while the head holds several times the
+/// material (a hammer's surface points centre on its handle; its volume centres near the head).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MassEstimate {
+    /// Centre of the estimated volume, m.
+    pub centroid: Point3<f64>,
+    /// Covariance of the estimated volume about `centroid`, m².
+    pub covariance: Matrix3<f64>,
+}
+
+/// Edge of the columns of [`PreparedCloud::mass_estimate`], m (coarser than the 3 mm voxels,
+/// so a column holds a few points and its top is not one noisy sample).
+const MASS_COLUMN: f64 = 0.006;
+
+/// One column of [`PreparedCloud::mass_estimate`]: the sums of its points' in-plane
+/// coordinates, their number and the highest point's height.
+struct Column {
+    sum_a: f64,
+    sum_b: f64,
+    count: usize,
+    top: f64,
 }
 
 /// Two cloud points that pass the friction-cone test, in the cloud's frame.
@@ -222,15 +324,15 @@ impl ContactPair {
 /// `2 · support_radius` only the best, so the list spreads over the object.
 ///
 /// Quality = 0.45 · antipodality + 0.30 · centrality + 0.15 · support + 0.10 · width margin, where
-/// antipodality = 1 − angle / atan(μ); centrality = 1 − (τ∥ + τ⊥ / 4) / radius, where τ is
+/// antipodality = 1 − angle / atan(μ); centrality = 1 − (τ∥ + τ⊥ / 10) / radius, where τ is
 /// gravity's torque about the midpoint per unit weight, `(c − midpoint) × down` (`down` the
 /// world's −z in the cloud's frame), τ∥ its part about the closing line (resisted by friction
 /// alone) and τ⊥ the rest (resisted by the pads' faces), each the root mean square over a centre
-/// of mass `c` distributed as the cloud's points are (a cloud shows shape, not density: a steel
-/// hammer head puts the centre of mass far from the centroid of its surface points, which sit
-/// mostly on the wooden handle); support = min(1, n / 6) with n the fewer
-/// cloud points within `support_radius` of either contact (isolated noisy points score low); width
-/// margin = 1 − width / max_width.
+/// of mass `c` spread as the volume under the seen surface is ([`PreparedCloud::mass_estimate`]:
+/// a cloud shows shape, not density, and its points crowd on thin parts, so a hammer's surface
+/// points centre on its handle while its volume lies nearer the head); support = min(1, n / 6)
+/// with n the fewer cloud points within `support_radius` of either contact (isolated noisy
+/// points score low); width margin = 1 − width / max_width.
 pub fn contact_pairs(
     cloud: &PreparedCloud,
     max_width: f64,
@@ -245,6 +347,7 @@ pub fn contact_pairs(
         return Vec::new();
     }
     let down32: Vector3<f32> = down.cast();
+    let mass = cloud.mass_estimate(down);
     let mut best: Vec<Option<ContactPair>> = vec![None; cloud.anchors.len()];
     for (slot, &i) in best.iter_mut().zip(&cloud.anchors) {
         let (pi, ni) = (&cloud.points[i], &cloud.normals[i]);
@@ -270,7 +373,7 @@ pub fn contact_pairs(
             }
             let angle = (ci.min(cj).min(1.0) as f64).acos();
             let (a, b, closing) = if i < j { (i, j, closing) } else { (j, i, -closing) };
-            let pair = score(cloud, a, b, &closing.cast(), angle, cone, max_width, down);
+            let pair = score(cloud, &mass, a, b, &closing.cast(), angle, cone, max_width, down);
             if slot.is_none_or(|best| pair.quality > best.quality) {
                 *slot = Some(pair);
             }
@@ -312,6 +415,7 @@ fn closing_line(ni: &Vector3<f32>, nj: &Vector3<f32>, u: &Vector3<f32>) -> Vecto
 #[allow(clippy::too_many_arguments)]
 fn score(
     cloud: &PreparedCloud,
+    mass: &MassEstimate,
     i: usize,
     j: usize,
     closing: &Vector3<f64>,
@@ -333,16 +437,18 @@ fn score(
         p,
         q,
         angle,
-        quality: pair_quality(cloud, i, j, &p, &q, antipodal, max_width, down),
+        quality: pair_quality(cloud, mass, i, j, &p, &q, antipodal, max_width, down),
         tip_margin: None,
     }
 }
 
 /// The pair quality of [`contact_pairs`] for contacts `p`, `q` (cloud frame) whose support is
-/// counted at cloud points `i`, `j`, given the antipodality term in [0, 1].
+/// counted at cloud points `i`, `j`, given the antipodality term in [0, 1] and the cloud's
+/// [`PreparedCloud::mass_estimate`] for `down`.
 #[allow(clippy::too_many_arguments)]
 pub(super) fn pair_quality(
     cloud: &PreparedCloud,
+    mass: &MassEstimate,
     i: usize,
     j: usize,
     p: &Point3<f64>,
@@ -354,13 +460,13 @@ pub(super) fn pair_quality(
     let mid = nalgebra::center(p, q);
     // Gravity's torque about the grasp per unit weight: the part about the closing line only
     // friction resists (torsion), the rest the pads' faces.
-    let torque = (cloud.centroid - mid).cross(down);
+    let torque = (mass.centroid - mid).cross(down);
     let u = (q - p).try_normalize(1e-12).unwrap_or_else(Vector3::y);
-    // Root mean squares over the centre of mass spread as the points are: (c − m) × down · u is
-    // (c − m) · (down × u), whose mean square adds the points' variance along `down × u`.
+    // Root mean squares over the centre of mass spread as the volume is: (c − m) × down · u is
+    // (c − m) · (down × u), whose mean square adds the volume's variance along `down × u`.
     let lever = down.cross(&u);
-    let torsion = (torque.dot(&u).powi(2) + lever.dot(&(cloud.covariance * lever)).max(0.0)).sqrt();
-    let spread = cloud.covariance.trace() - down.dot(&(cloud.covariance * down));
+    let torsion = (torque.dot(&u).powi(2) + lever.dot(&(mass.covariance * lever)).max(0.0)).sqrt();
+    let spread = mass.covariance.trace() - down.dot(&(mass.covariance * down));
     let rest = (torque.norm_squared() + spread - torsion * torsion).max(0.0).sqrt();
     let central = (1.0 - (torsion + W_FACE_TORQUE * rest) / cloud.radius).clamp(0.0, 1.0);
     let support = (cloud.support[i].min(cloud.support[j]) as f64 / FULL_SUPPORT as f64).min(1.0);
@@ -488,6 +594,51 @@ pub(crate) mod tests {
         let mid = nalgebra::center(&best.p, &best.q);
         assert!(u.x.abs() > 0.9, "the best pair closes along the handle: {best:?}");
         assert!(mid.x > 0.23, "the best pair is on the head: {best:?}");
+    }
+
+    #[test]
+    fn the_mass_estimate_follows_volume_not_surface() {
+        // A thin handle (0.2 × 0.02 × 0.006 m) ending in a bulky head (0.03 × 0.08 × 0.03 m):
+        // about as much surface each, but the head holds three times the handle's volume. The
+        // volume's centre is at x = 0.186 m; the points' centroid stays near 0.16 m.
+        let settings = GraspSettings::default();
+        let mut cloud = box_cloud([0.1, 0.01, 0.003], 0.003);
+        cloud
+            .points
+            .iter_mut()
+            .for_each(|p| *p += Vector3::new(0.1, 0.0, 0.003));
+        let mut head = box_cloud([0.015, 0.04, 0.015], 0.003);
+        head.points
+            .iter_mut()
+            .for_each(|p| *p += Vector3::new(0.215, 0.0, 0.015));
+        cloud.points.extend(head.points);
+        let prepared = PreparedCloud::new(&cloud, &settings).unwrap();
+        let mass = prepared.mass_estimate(&-Vector3::z());
+        assert!(prepared.centroid.x < 0.17, "points' centroid {}", prepared.centroid);
+        assert!(
+            (mass.centroid.x - 0.186).abs() < 0.008,
+            "volume centre {}",
+            mass.centroid
+        );
+        assert!(
+            mass.centroid.y.abs() < 0.002 && mass.centroid.z > 0.0,
+            "{}",
+            mass.centroid
+        );
+        // Along the handle the volume spreads less than the points (it gathers in the head).
+        assert!(mass.covariance[(0, 0)] < prepared.covariance[(0, 0)]);
+    }
+
+    #[test]
+    fn a_cloud_on_one_plane_falls_back_to_its_points() {
+        let settings = GraspSettings::default();
+        let points = (0..400)
+            .map(|k| Point3::new(0.002 * (k % 20) as f32, 0.002 * (k / 20) as f32, 0.01))
+            .collect();
+        let prepared = PreparedCloud::new(&PointCloud::new(Frame::named("object"), points), &settings).unwrap();
+        let mass = prepared.mass_estimate(&-Vector3::z());
+        assert_eq!(mass.centroid, prepared.centroid);
+        assert_eq!(mass.covariance, prepared.covariance);
     }
 
     #[test]

@@ -85,6 +85,7 @@ pub fn edge_pairs(
         return Vec::new();
     }
     let world: Vec<Point3<f64>> = cloud.points.iter().map(|p| object_in_world * p.cast::<f64>()).collect();
+    let mass = cloud.mass_estimate(down);
     let world_in_object = object_in_world.inverse();
     let low: Vec<usize> = cloud
         .anchors
@@ -166,7 +167,7 @@ pub fn edge_pairs(
             let (p, q) = (at_height(s0), at_height(s1));
             let bite = ((top - tip_height) / FULL_EDGE).min(1.0);
             let antipodal = EDGE_ANTIPODALITY * (1.0 - angle / settings.cone_half_angle()) * bite;
-            let quality = pair_quality(cloud, i, j, &p, &q, antipodal, max_width, down);
+            let quality = pair_quality(cloud, &mass, i, j, &p, &q, antipodal, max_width, down);
             let pair = ContactPair {
                 i: i.min(j),
                 j: i.max(j),
