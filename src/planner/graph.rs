@@ -419,8 +419,12 @@ struct TableQuery {
 }
 
 /// `points` and their shadows on the table at `table` (z): the hull of a resting object's seen
-/// points, completed down to the table where its unseen underside is.
+/// points, completed down to the table where its unseen underside is. Points below the table
+/// are raised onto it: nothing of a resting object is below the table top, and depth noise
+/// beside the object's foot reads a few millimetres low (left there, the hull's lowest point
+/// sat 2–4 mm under the table, and every placement put down by it was released that high).
 fn with_shadows(mut points: Vec<Point3<f64>>, table: f64) -> Vec<Point3<f64>> {
+    points.iter_mut().for_each(|p| p.z = p.z.max(table));
     let shadows: Vec<Point3<f64>> = points.iter().map(|p| Point3::new(p.x, p.y, table)).collect();
     points.extend(shadows);
     points
@@ -1124,13 +1128,19 @@ impl<'a> Planner<'a> {
     /// `pose` of object `k`, raised so that no point of its cloud lies below the table. The
     /// table is a plane the planner knows exactly; the network's height is millimetres off
     /// either way, and a support object (mug, bowl, box) predicted 5–10 mm deep would be
-    /// released stuck in it.
+    /// released stuck in it. Points that were below the table where the object was observed
+    /// are depth noise, not object, and do not count: they raised every placement of a resting
+    /// object by 2–4 mm, and a bowl released that much higher rocked past the judge's window.
     fn above_table(&self, k: usize, pose: Pose) -> Pose {
         let cloud = &self.problem.objects[k].cloud_in_object;
+        let observed = self.problem.initial.poses[k];
+        let table = self.problem.table_height;
         let lowest = cloud
             .points
             .iter()
-            .map(|p| (pose * p.cast::<f64>()).z)
+            .map(|p| p.cast::<f64>())
+            .filter(|p| (observed * p).z >= table)
+            .map(|p| (pose * p).z)
             .fold(f64::INFINITY, f64::min);
         let below = self.problem.table_height - lowest;
         if below.is_finite() && below > 0.0 {

@@ -640,6 +640,32 @@ fn resting_box(pose: Pose) -> (Observation, Task) {
 }
 
 #[test]
+fn depth_noise_below_the_table_does_not_raise_an_observed_rest() {
+    // The resting box's cloud with a few points 3 mm under the table beside its foot, as depth
+    // noise leaves them: its rest, offered on another patch, still stands on the table.
+    let pose = Pose::translation(0.05, 0.0, 0.05);
+    let (mut observation, task) = resting_box(pose);
+    let cloud = &mut observation.objects[0].cloud;
+    for k in 0..5 {
+        cloud.points.push(Point3::new(0.03 + 0.004 * k as f32, 0.031, -0.003));
+    }
+    let context = GraspContext::default_2f85();
+    let settings = PlannerSettings {
+        turned_rests_per_support: 0,
+        observed_rests: 1,
+        ..PlannerSettings::default()
+    };
+    let problem = Problem::new(&observation, &task, context.max_width()).unwrap();
+    let planner = Planner::new(problem, settings, &NoPlacer, &context).unwrap();
+    let start = planner.start();
+    let offered = planner.placements(&start, 0, Support::Table(1)).unwrap();
+    assert_eq!(offered.len(), 1);
+    let placed = planner.pose(0, offered[0].0);
+    let z = placed.translation.vector.z;
+    assert!((z - 0.05).abs() < 5e-4, "the box's centre at {z} m, 0.05 m as observed");
+}
+
+#[test]
 fn table_placements_that_put_no_resting_face_down_are_refused() {
     // A box resting on the table: its cloud's hull, completed down to the table, has six faces
     // to rest on; a placement tilted 30° off every one of them would roll or tip.
