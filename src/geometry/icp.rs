@@ -102,7 +102,7 @@ pub fn register(
     last
 }
 
-/// The rigid motion `T` minimising Σ |T · from[i] − to[i]|² (Kabsch); `None` for fewer than 3
+/// The rigid motion `T` minimising Σ |T · from\[i\] − to\[i\]|² (Kabsch); `None` for fewer than 3
 /// pairs or mismatched lengths.
 pub fn best_rigid_motion(from: &[Point3<f64>], to: &[Point3<f64>]) -> Option<Pose> {
     if from.len() < 3 || from.len() != to.len() {

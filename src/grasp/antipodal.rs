@@ -2,11 +2,12 @@
 //! line.
 //!
 //! **Owns:** the prepared cloud (down-sampled points, unoriented normals, kd-tree), the
-//! friction-cone test, the pair quality and the order of approach directions. **Must not touch:**
-//! collision and reachability (see [`super::validity`]), physics, files.
+//! friction-cone test, the mass estimate gravity's torque is taken over, the pair quality and the
+//! order of approach directions. **Must not touch:** collision and reachability (see
+//! [`super::validity`]), physics, files.
 //!
-//! **Main types:** [`PreparedCloud`], [`ContactPair`]; functions [`contact_pairs`],
-//! [`approach_directions`].
+//! **Main types:** [`PreparedCloud`], [`MassEstimate`], [`ContactPair`]; functions
+//! [`contact_pairs`], [`approach_directions`].
 //!
 //! Normals of a fused partial cloud cannot be oriented reliably (several viewpoints, concave
 //! objects), so the test treats them as unoriented lines: a pair `(p, q)` is antipodal when the
@@ -182,7 +183,7 @@ impl PreparedCloud {
     }
 
     /// The volume under the seen surface for gravity along `down` (unit, cloud frame): columns
-    /// of [`MASS_COLUMN`] across, each solid from the cloud's lowest point up to the highest
+    /// 6 mm across (`MASS_COLUMN`), each solid from the cloud's lowest point up to the highest
     /// point in it. Falls back to the points' centroid and covariance when that volume is empty
     /// (every point at one height).
     pub fn mass_estimate(&self, down: &Vector3<f64>) -> MassEstimate {
@@ -317,7 +318,7 @@ impl ContactPair {
 /// A pair qualifies when its width lies in `[min_width, max_width]` (`max_width` is the widest
 /// contact distance the gripper can take with its clearance: stroke − 2 · clearance) and the
 /// line between the points is within `atan(μ)` of both (unoriented) normals. The pads close along
-/// the normals' mean ([`closing_line`]): the contacts keep their midpoint and distance and lie on
+/// the normals' mean (`closing_line`): the contacts keep their midpoint and distance and lie on
 /// that line, which must be more than about 26° from the vertical ([`MAX_VERTICAL_CLOSING_COS`]).
 /// Every anchor is paired with its
 /// best partner among all kept points, and of pairs whose midpoints fall in the same cell of edge
