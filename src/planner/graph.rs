@@ -1142,7 +1142,7 @@ impl<'a> Planner<'a> {
             .filter(|p| (observed * p).z >= table)
             .map(|p| (pose * p).z)
             .fold(f64::INFINITY, f64::min);
-        let below = self.problem.table_height - lowest;
+        let below = table - lowest;
         if below.is_finite() && below > 0.0 {
             Pose::translation(0.0, 0.0, below) * pose
         } else {
