@@ -19,7 +19,8 @@ pub struct PlacementFlags {
     #[arg(long, default_value_t = PlannerSettings::default().start_grasps_when_unpickable)]
     pub unpickable_grasps: usize,
     /// Headings at which a table query of an object observed resting on the table also offers
-    /// that rest at the patch centre (0: none, at most 4).
+    /// that rest at the patch centre, and of an object observed in the hand, lowered as held
+    /// when it would rest so (0: none, at most 4).
     #[arg(long, default_value_t = PlannerSettings::default().observed_rests)]
     pub observed_rests: usize,
     /// Keep a learned table placement of an object observed on the table only when it puts a

@@ -52,7 +52,13 @@ pub struct PlannerSettings {
     /// 180° apart for 2), with the score 1: it was seen to rest so, on this table. For the
     /// bowls of three blocked problems of the train suite (seed 3) the proposal network's only
     /// accepted placements were tilted 34–47°, and they rolled, so the bowl standing in the way
-    /// of a target grasp could not be moved aside. Default 2.
+    /// of a target grasp could not be moved aside. Default 2. An object observed in the hand
+    /// is offered the same way lowered as it is held, as a fallback: when no learned table
+    /// placement keeps its up direction within `max_rest_tilt_deg`, and the classifier scores
+    /// it above `threshold` or a stable face of its cloud's hull points within
+    /// `max_rest_tilt_deg` of down. The classifier scored bowls held upright 0.51 upright and
+    /// above the threshold only tilted 39–52° onto their rims (train in-hand suite, seed 3,
+    /// problem 16), and released so they rolled.
     pub observed_rests: usize,
     /// A learned table placement of an object observed resting on the table is kept only when
     /// its down direction is within this angle of a face the object can rest on: a stable face
@@ -458,6 +464,8 @@ pub struct Planner<'a> {
     held: RefCell<HashMap<usize, HeldObject>>,
     placements: RefCell<HashMap<PlacementKey, Vec<(PoseId, f64)>>>,
     turned: RefCell<HashMap<usize, Vec<TurnedRest>>>,
+    /// The classifier's score of each object observed in the hand, lowered as held.
+    held_rest_scores: RefCell<HashMap<usize, f64>>,
     table_queries: RefCell<HashMap<usize, TableQuery>>,
     hulls: RefCell<HashMap<usize, Rc<ObjectHull>>>,
     /// (object, pose id) of every lean placement: it touches the table and its support.
@@ -491,6 +499,7 @@ impl<'a> Planner<'a> {
             held: RefCell::new(HashMap::new()),
             placements: RefCell::new(HashMap::new()),
             turned: RefCell::new(HashMap::new()),
+            held_rest_scores: RefCell::new(HashMap::new()),
             table_queries: RefCell::new(HashMap::new()),
             hulls: RefCell::new(HashMap::new()),
             leaning: RefCell::new(std::collections::HashSet::new()),
@@ -699,7 +708,7 @@ impl<'a> Planner<'a> {
         };
         let mut scored = scored;
         let observed_rests = match support {
-            Support::Table(i) => self.observed_rests(k, i),
+            Support::Table(i) => self.observed_rests(k, i, &query, &scored)?,
             _ => Vec::new(),
         };
         let observed_kept = observed_rests.len();
@@ -906,31 +915,89 @@ impl<'a> Planner<'a> {
 
     /// Object `k`'s observed rest on table patch `i` (see [`PlannerSettings::observed_rests`]):
     /// its observed orientation with the centre of its completed hull over the patch centre, at
-    /// `observed_rests` headings 360° / `observed_rests` apart (patch `i` starting at `i` × 90°).
-    /// None for an object observed in the hand.
-    fn observed_rests(&self, k: usize, i: usize) -> Vec<ScoredPlacement> {
+    /// `observed_rests` headings 360° / `observed_rests` apart (patch `i` starting at `i` × 90°),
+    /// scored 1. An object observed in the hand is lowered as held, scored by the classifier
+    /// once on `query` (a table query of `k`), and offered only when none of `learned` (the
+    /// query's kept placements) keeps its up direction and the classifier or its hull finds it
+    /// a rest.
+    fn observed_rests(
+        &self,
+        k: usize,
+        i: usize,
+        query: &PlacementQuery,
+        learned: &[ScoredPlacement],
+    ) -> Result<Vec<ScoredPlacement>, PlanError> {
         let n = self.settings.observed_rests;
-        if n == 0 || self.starts_in_hand(k) {
-            return Vec::new();
+        if n == 0 || (self.starts_in_hand(k) && self.keeps_up(learned)) {
+            return Ok(Vec::new());
         }
         let hull = self.object_hull(k);
         let Some(com) = hull.com else {
-            return Vec::new();
+            return Ok(Vec::new());
         };
-        let rest = TurnedRest {
+        let mut rest = TurnedRest {
             rotation: nalgebra::UnitQuaternion::identity(),
             com,
             lowest: hull.points.iter().map(|p| p.z - com.z).fold(f64::INFINITY, f64::min),
             tip_angle: 0.0,
             score: 1.0,
         };
+        if self.starts_in_hand(k) {
+            rest.score = self.held_rest_score(k, &rest, query)?;
+            if rest.score <= self.settings.threshold && !self.held_on_a_rest(&hull) {
+                return Ok(Vec::new());
+            }
+        }
         let [cx, cy] = self.settings.table_regions[i];
-        (0..n)
+        Ok((0..n)
             .map(|j| ScoredPlacement {
                 placement: rest.at(cx, cy, self.problem.table_height, ((i + j * 4 / n) % 4) as u8),
                 score: rest.score,
             })
-            .collect()
+            .collect())
+    }
+
+    /// Whether one of `learned` (placements of an object) keeps its up direction within
+    /// `max_rest_tilt_deg` of where it was observed.
+    fn keeps_up(&self, learned: &[ScoredPlacement]) -> bool {
+        let cos_max = self.settings.max_rest_tilt_deg.to_radians().cos();
+        learned
+            .iter()
+            .any(|s| (s.placement.rotation * Vector3::z()).z >= cos_max)
+    }
+
+    /// Whether an object held as observed has a stable face of its hull (`hull`, world frame)
+    /// within `max_rest_tilt_deg` of straight down.
+    fn held_on_a_rest(&self, hull: &ObjectHull) -> bool {
+        let cos_max = self.settings.max_rest_tilt_deg.to_radians().cos();
+        self.settings.max_rest_tilt_deg > 0.0
+            && hull.com.is_some()
+            && hull.rests.iter().any(|r| r.normal.dot(&-Vector3::z()) >= cos_max)
+    }
+
+    /// The classifier's score of `rest` (object `k` lowered as held) on the table of `query`,
+    /// computed once per object; 0 when the placer cannot score a pose it did not propose.
+    fn held_rest_score(&self, k: usize, rest: &TurnedRest, query: &PlacementQuery) -> Result<f64, PlanError> {
+        if let Some(&s) = self.held_rest_scores.borrow().get(&k) {
+            return Ok(s);
+        }
+        let [cx, cy] = query_centre(&query.support);
+        let pose = rest.at(cx, cy, self.problem.table_height, 0);
+        let score = match self.placer.score(query, &[pose]) {
+            Some(scores) => scores
+                .map_err(|source| PlanError::Placement {
+                    object: self.problem.objects[k].id.clone(),
+                    support: "table".into(),
+                    source: Box::new(source),
+                })?
+                .first()
+                .copied()
+                .unwrap_or(0.0),
+            None => 0.0,
+        };
+        tracing::debug!(object = %self.problem.objects[k].id, score, "lowered as held");
+        self.held_rest_scores.borrow_mut().insert(k, score);
+        Ok(score)
     }
 
     /// The turned rests of object `k` on table patch `i`, at most `turned_rests_per_support`:

@@ -776,3 +776,75 @@ fn an_object_seen_resting_is_offered_its_rest_elsewhere_on_the_table() {
         "{yaws:?}"
     );
 }
+
+/// The box of [`held_box`] held at `pose`, its underside unseen (the cameras look down on the
+/// hand), and a task that starts with it in the hand.
+fn box_held_at(pose: Pose) -> (Observation, Task) {
+    let mut cloud = box_cloud([0.02, 0.03, 0.05], 0.005);
+    // The bottom face unseen; the sides are seen down to their lower edges.
+    cloud
+        .points
+        .retain(|p| p.z > -0.049 || p.x.abs() > 0.019 || p.y.abs() > 0.029);
+    let observation = Observation {
+        table_height: 0.0,
+        objects: vec![ObservedObject {
+            id: "box".into(),
+            cloud: cloud.transformed(&pose, Frame::world()),
+            pose_estimate: pose,
+        }],
+    };
+    let (_, g0) = held_box();
+    let task = Task {
+        target: "box".into(),
+        target_grasp: top_pinch(),
+        start: Start::InHand { grasp: g0 },
+    };
+    (observation, task)
+}
+
+#[test]
+fn an_object_held_on_a_face_is_offered_lowered_as_held_when_the_placer_keeps_it_up_nowhere() {
+    let context = GraspContext::default_2f85();
+    let offered = |pose: Pose, placer: &dyn Placer| {
+        let (observation, task) = box_held_at(pose);
+        let settings = PlannerSettings {
+            turned_rests_per_support: 0,
+            ..PlannerSettings::default()
+        };
+        let problem = Problem::new(&observation, &task, context.max_width()).unwrap();
+        let planner = Planner::new(problem, settings, placer, &context).unwrap();
+        let start = planner.start();
+        let poses: Vec<Pose> = planner
+            .placements(&start, 0, Support::Table(1))
+            .unwrap()
+            .iter()
+            .map(|(id, _)| planner.pose(0, *id))
+            .collect();
+        let lowered = planner.counters.borrow().observed_rests_kept;
+        (poses, lowered)
+    };
+    // The placer proposes nothing and scores nothing: only the hull says whether the object
+    // held as observed would rest. Held upright 15 cm up: lowered as it is, at both headings,
+    // onto patch 1.
+    let held = Pose::translation(0.0, 0.1, 0.15);
+    let (upright, lowered) = offered(held, &NoPlacer);
+    assert_eq!((upright.len(), lowered), (2, 2));
+    let [cx, cy] = PlannerSettings::default().table_regions[1];
+    for placed in &upright {
+        assert!((placed.rotation * Vector3::z()).angle(&Vector3::z()) < 1e-9);
+        let t = placed.translation.vector;
+        assert!((t.x - cx).abs() < 2e-3 && (t.y - cy).abs() < 2e-3, "{t}");
+        // Its lowest seen points, the bottom edges, on the table: the centre 5 cm up.
+        assert!((t.z - 0.05).abs() < 2e-3, "{t}");
+    }
+    // A placer that puts it down upright itself: its placements are used, not the guess.
+    let (learned, lowered) = offered(held, &FaceDownPlacer);
+    assert!(!learned.is_empty());
+    assert_eq!(lowered, 0);
+    // Held tilted 40° onto an edge: no face of its hull is down, so nothing is offered.
+    let tilted = Pose::from_parts(
+        Translation3::new(0.0, 0.1, 0.15),
+        UnitQuaternion::from_axis_angle(&Vector3::x_axis(), 40f64.to_radians()),
+    );
+    assert_eq!(offered(tilted, &NoPlacer), (Vec::new(), 0));
+}
