@@ -285,6 +285,9 @@ fn parse_searches(list: &str) -> anyhow::Result<Vec<SearchKind>> {
     Ok(searches)
 }
 
+/// Why a suite problem whose plan has no step counts as a failure.
+const STARTS_SOLVED: &str = "the target grasp is valid at the start as the planner sees the scene: the suite's premise (refused at the start, checked on its own rendering) failed on this observation; counted as a failure";
+
 /// Writes the problem's scene and task, reads them back as `regrasp plan` does, and runs every
 /// search on it: plan from the rendered clouds, then verify in physics.
 fn run_problem(
@@ -345,7 +348,18 @@ fn run_problem(
             closed_loop: None,
             closed_loop_failure: None,
         };
-        if let Ok(p) = &found {
+        if let Ok(p) = &found
+            && p.steps.is_empty()
+        {
+            // Every suite problem needs a step (the suite refused G* at the start on its own
+            // rendering); one the planner's observation finds solved is not a regrasp problem,
+            // and a 0-step "plan" must not count as a verified one.
+            outcome.steps = Some(0);
+            outcome.verified = Some(false);
+            outcome.closed_loop = Some(false);
+            outcome.failure = Some(STARTS_SOLVED.to_string());
+            outcome.closed_loop_failure = outcome.failure.clone();
+        } else if let Ok(p) = &found {
             outcome.steps = Some(p.steps.len());
             outcome.other_moves = Some(p.steps.iter().filter(|s| s.object != p.target).count());
             outcome.motion_rad = Some(p.motion_cost);
