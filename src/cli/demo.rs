@@ -18,7 +18,7 @@ use regrasp::grasp::GraspContext;
 use regrasp::placement::cem::CemSettings;
 use regrasp::placement::learned::LearnedPlacer;
 use regrasp::placement::models::{ModelSettings, model_dir};
-use regrasp::planner::plan::plan;
+use regrasp::planner::plan::{Plan, plan};
 use regrasp::planner::task_file::parse_task;
 use regrasp::planner::{Observation, ObservedObject, Planner, PlannerSettings, Problem, SearchKind};
 use regrasp::seed;
@@ -28,6 +28,8 @@ use regrasp::sim::observe::table_height;
 use regrasp::sim::scene::Scene;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
+
+use super::viewer;
 
 /// The embedded default scene: a test-split spoon held above the table beside a test-split mug.
 const SCENE_TOML: &str = include_str!("../../config/scenes/spoon-in-hand.toml");
@@ -240,6 +242,9 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
         "  then take the {} with the target grasp (across the handle)",
         found.target
     );
+    let viewer_path = args.out.join("viewer.html");
+    std::fs::write(&viewer_path, plan_viewer(&scene, &shapes, &found, args.seed)?)
+        .with_context(|| format!("cannot write {}", viewer_path.display()))?;
 
     // 5. Executed in physics on the true meshes.
     let started = Instant::now();
@@ -313,7 +318,64 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
     println!("  plan.json                      the steps: grasps, poses, arm configurations, search statistics");
     println!("  arrangements/step_<i>/         every object's mesh and cloud after step i, world frame");
     println!("  verification.json              the plan executed in physics: placements, picks, final grasp");
+    println!("  viewer.html                    every arrangement in 3-D, for a browser (offline, no set-up)");
     Ok(())
+}
+
+/// The viewer page of `plan` in `scene`: the start, then the arrangement after each step with
+/// the hand where it lets go, then the target grasp.
+fn plan_viewer(scene: &Scene, shapes: &[Shape], plan: &Plan, seed: u64) -> anyhow::Result<String> {
+    let tcp = |object: &Pose, grasp: &regrasp::grasp::Grasp| grasp.tcp_in_object().map(|t| object * t);
+    let start: Vec<Pose> = scene.objects.iter().map(|o| o.object_in_world).collect();
+    let mut frames = vec![viewer::ViewerFrame {
+        label: "start: the spoon held by its bowl".into(),
+        tcp: plan
+            .steps
+            .first()
+            .filter(|s| s.pick_joints.is_none())
+            .and_then(|s| tcp(&s.from, &s.grasp)),
+        poses: start.clone(),
+    }];
+    for (i, step) in plan.steps.iter().enumerate() {
+        frames.push(viewer::ViewerFrame {
+            label: format!(
+                "after step {}: the {} {} the {} (planned pose)",
+                i + 1,
+                step.object,
+                if step.leaning { "leaning on" } else { "on" },
+                step.support
+            ),
+            poses: step.arrangement.clone(),
+            tcp: tcp(&step.to, &step.grasp),
+        });
+    }
+    let last = plan.steps.last().map_or(start, |s| s.arrangement.clone());
+    let target = scene
+        .objects
+        .iter()
+        .position(|o| o.id == plan.target)
+        .context("the plan's target is not in the scene")?;
+    frames.push(viewer::ViewerFrame {
+        label: format!("the target grasp on the {}", plan.target),
+        tcp: tcp(&last[target], &plan.target_grasp),
+        poses: last,
+    });
+    let objects: Vec<viewer::ViewerObject<'_>> = scene
+        .objects
+        .iter()
+        .zip(shapes)
+        .enumerate()
+        .map(|(i, (o, shape))| viewer::ViewerObject {
+            id: &o.id,
+            mesh: &shape.mesh,
+            color: viewer::PALETTE[i % viewer::PALETTE.len()],
+        })
+        .collect();
+    Ok(viewer::viewer_html(
+        &format!("regrasp demo, seed {seed}: the planned arrangements"),
+        &objects,
+        &frames,
+    ))
 }
 
 /// `shape`'s surface moved into the world by `shape_in_world`.

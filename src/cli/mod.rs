@@ -19,6 +19,7 @@ mod plan_flags;
 mod render;
 mod shapes;
 mod train;
+mod viewer;
 
 use clap::{Parser, Subcommand};
 
