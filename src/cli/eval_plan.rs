@@ -19,7 +19,6 @@ use regrasp::placement::learned::LearnedPlacer;
 use regrasp::placement::models::{Backend, ModelSettings, model_dir};
 use regrasp::planner::plan::plan;
 use regrasp::planner::{Planner, PlannerSettings, Problem, SearchKind, load_task};
-use regrasp::seed;
 use regrasp::shapes::Split;
 use regrasp::sim::scene::Scene;
 use std::path::{Path, PathBuf};
@@ -308,7 +307,7 @@ fn run_problem(
     std::fs::write(&task_path, &problem.task_toml).with_context(|| format!("cannot write {}", task_path.display()))?;
     let scene = Scene::load(&scene_path)?;
     let task = load_task(&task_path)?;
-    let problem_seed = seed::derive(args.seed, "eval-plan/problem", problem.index as u64);
+    let problem_seed = regrasp::eval::plan_suite::problem_seed(args.seed, problem.index);
     let observation = observe(&scene, problem_seed)?;
     let mut outcomes = Vec::new();
     for &search in searches {

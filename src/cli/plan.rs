@@ -15,11 +15,7 @@ use regrasp::placement::cem::CemSettings;
 use regrasp::placement::learned::LearnedPlacer;
 use regrasp::placement::models::{Backend, ModelSettings, model_dir};
 use regrasp::planner::plan::plan;
-use regrasp::planner::{
-    Observation, ObservedObject, Planner, PlannerSettings, Problem, SearchKind, Start, Task, load_task,
-};
-use regrasp::sim::camera::DepthCamera;
-use regrasp::sim::observe::SceneObservation;
+use regrasp::planner::{Observation, Planner, PlannerSettings, Problem, SearchKind, Start, Task, load_task};
 use regrasp::sim::scene::Scene;
 use std::path::PathBuf;
 
@@ -80,24 +76,10 @@ pub struct PlanArgs {
     out: PathBuf,
 }
 
-/// The observation of a scene file: each object's fused partial cloud from the scene's cameras
-/// (noise seeded by `seed`), with the scene pose as its pose estimate.
+/// The observation of a scene file ([`regrasp::planner::observe_scene`]); a scene that gives
+/// none is bad input.
 pub fn observe(scene: &Scene, seed: u64) -> anyhow::Result<Observation> {
-    let seen = SceneObservation::render(scene, &DepthCamera::d435(), seed, "plan/observe").map_err(bad_input)?;
-    let table_height = seen
-        .table_height
-        .ok_or_else(|| bad_input(anyhow::anyhow!("{}: the scene has no table", scene.path.display())))?;
-    let objects = scene
-        .objects
-        .iter()
-        .zip(seen.objects)
-        .map(|(o, (id, cloud))| ObservedObject {
-            id,
-            cloud,
-            pose_estimate: o.object_in_world,
-        })
-        .collect();
-    Ok(Observation { table_height, objects })
+    regrasp::planner::observe_scene(scene, seed).map_err(bad_input)
 }
 
 /// Runs the command.

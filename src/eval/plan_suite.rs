@@ -31,18 +31,22 @@
 use super::grasp::{GraspEvalError, GraspEvalOptions, ObjectBody, cameras_around, settle_on_table, simulate_grasp};
 use crate::geometry::{PointCloud, Pose};
 use crate::grasp::{Grasp, GraspContext, check_grasp, synthesize};
-use crate::planner::PlannerSettings;
+use crate::placement::NoPlacements;
 use crate::planner::graph::{check_goal_grasp, rejection_name};
+use crate::planner::task_file::parse_task;
+use crate::planner::{Planner, PlannerSettings, Problem, observe_scene};
 use crate::robot::obstacles::{CollisionScene, Obstacle, ObstacleSettings};
 use crate::seed;
 use crate::shapes::{Category, Shape, Split};
 use crate::sim::camera::{DepthCamera, RenderScene, Table};
 use crate::sim::judge::Trial;
+use crate::sim::scene::Scene;
 use crate::sim::{JudgeSettings, StabilityJudge};
 use nalgebra::{UnitQuaternion, Vector3, Vector4};
 use rand::Rng as _;
 use rand_distr::{Distribution, StandardNormal};
 use std::fmt::Write as _;
+use std::path::Path;
 
 /// How the suite is generated. Lengths in metres.
 #[derive(Clone, Debug)]
@@ -176,6 +180,15 @@ pub enum SuiteError {
         attempts: usize,
         /// Why the last attempt failed.
         last: String,
+    },
+    /// A generated problem could not be observed or set up as `regrasp eval plan` will.
+    #[error("problem {problem}: cannot set it up as the planner will see it")]
+    PlannerView {
+        /// The problem's name.
+        problem: String,
+        /// Why.
+        #[source]
+        source: Box<dyn std::error::Error + Send + Sync>,
     },
     /// An option is out of range.
     #[error("option `{field}` = {value}, expected {expected}")]
@@ -439,7 +452,7 @@ fn try_problem(
         (category, options.split, instance, target_pose),
         (support_category, options.split, support_instance, support_pose),
     ];
-    Ok(Ok(SuiteProblem {
+    let problem = SuiteProblem {
         index,
         name: name.clone(),
         kind,
@@ -449,7 +462,45 @@ fn try_problem(
         why_not_direct: why.clone(),
         scene_toml: scene_toml(&name, options.seed, &why, &objects),
         task_toml: task_toml(&name, category, &target_grasp, start_grasp.as_ref()),
-    }))
+    };
+    // A support that blocks the grasp by millimetres on this rendering may not on the one the
+    // planner gets (the scene's cameras, another noise seed): the premise is checked there too.
+    if kind == ProblemKind::Blocked && starts_solved(&problem, options)? {
+        return Ok(Err(format!(
+            "the {} blocks the target grasp on the suite's rendering but not on the planner's",
+            support.name
+        )));
+    }
+    Ok(Ok(problem))
+}
+
+/// The seed from which `regrasp eval plan` renders problem `index` of the suite of `seed` and
+/// seeds its searches.
+pub fn problem_seed(seed: u64, index: usize) -> u64 {
+    seed::derive(seed, "eval-plan/problem", index as u64)
+}
+
+/// Whether the planner, given `problem` as `regrasp eval plan` gives it (the scene file read
+/// back, observed with [`problem_seed`]), finds its target grasp valid at the start: its own
+/// goal test, within its goal tolerance.
+pub fn starts_solved(problem: &SuiteProblem, options: &SuiteOptions) -> Result<bool, SuiteError> {
+    let view = |source: Box<dyn std::error::Error + Send + Sync>| SuiteError::PlannerView {
+        problem: problem.name.clone(),
+        source,
+    };
+    let scene = Scene::parse(&problem.scene_toml, Path::new("suite/scene.toml")).map_err(|e| view(Box::new(e)))?;
+    let task = parse_task(&problem.task_toml, Path::new("suite/task.toml")).map_err(|e| view(Box::new(e)))?;
+    let observation =
+        observe_scene(&scene, problem_seed(options.seed, problem.index)).map_err(|e| view(Box::new(e)))?;
+    let context = &options.grasp.context;
+    let planning = Problem::new(&observation, &task, context.max_width()).map_err(|e| view(Box::new(e)))?;
+    let settings = PlannerSettings {
+        goal_lift: options.goal_lift,
+        ..PlannerSettings::default()
+    };
+    let planner = Planner::new(planning, settings, &NoPlacements, context).map_err(|e| view(Box::new(e)))?;
+    let start = planner.start();
+    Ok(planner.goal(&start).map_err(|e| view(Box::new(e)))?.is_ok())
 }
 
 /// The support set down beside the target (at `rest`) on the side of `finger` (object frame),
@@ -704,9 +755,6 @@ fn task_toml(name: &str, target: Category, target_grasp: &Grasp, start: Option<&
 mod tests {
     use super::*;
     use crate::planner::Start;
-    use crate::planner::task_file::parse_task;
-    use crate::sim::scene::Scene;
-    use std::path::Path;
 
     /// A seed for which every kind can be built for the train box (not every seed can: with
     /// seed 7 no held grasp of a box turned 90° was refused upright in 12 attempts once the
@@ -718,6 +766,20 @@ mod tests {
             categories: vec![Category::Box, Category::Spoon],
             ..SuiteOptions::default()
         }
+    }
+
+    /// `scene_toml` with its second object (the support) moved `dx` along the world x.
+    fn support_moved(scene_toml: &str, dx: f64) -> String {
+        let key = "pose = { matrix = [";
+        let start = scene_toml.match_indices(key).nth(1).expect("a second object").0 + key.len();
+        let end = start + scene_toml[start..].find(']').expect("a matrix");
+        let mut m: Vec<f64> = scene_toml[start..end]
+            .split(',')
+            .map(|v| v.trim().parse().expect("a number"))
+            .collect();
+        m[3] += dx;
+        let matrix = m.iter().map(f64::to_string).collect::<Vec<_>>().join(", ");
+        format!("{}{matrix}{}", &scene_toml[..start], &scene_toml[end..])
     }
 
     #[test]
@@ -780,6 +842,18 @@ mod tests {
                     assert!(
                         blocked.is_err(),
                         "{}: the support does not block the target grasp (raised up to the goal tolerance)",
+                        p.name
+                    );
+                    // Nor does the planner find it solved, on the very clouds it will get; with
+                    // the support moved 30 cm aside, it does.
+                    assert!(!starts_solved(&p, &o).unwrap(), "{}: solved at the start", p.name);
+                    let aside = SuiteProblem {
+                        scene_toml: support_moved(&p.scene_toml, 0.3),
+                        ..p.clone()
+                    };
+                    assert!(
+                        starts_solved(&aside, &o).unwrap(),
+                        "{}: the support aside still blocks",
                         p.name
                     );
                 }

@@ -66,6 +66,26 @@ pub trait Placer {
     }
 }
 
+/// A placer that proposes nothing and scores nothing: for a planner that only runs its goal
+/// test, or that should use its own placements alone (observed, turned and held rests, leans).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct NoPlacements;
+
+impl Placer for NoPlacements {
+    fn name(&self) -> &'static str {
+        "none"
+    }
+
+    fn place(
+        &self,
+        _query: &PlacementQuery,
+        _n: usize,
+        _rng: &mut Rng,
+    ) -> Result<Vec<ScoredPlacement>, PlacementError> {
+        Ok(Vec::new())
+    }
+}
+
 /// Why a placement query failed.
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]

@@ -712,23 +712,8 @@ fn table_placements_that_put_no_resting_face_down_are_refused() {
     }
 }
 
-/// Proposes nothing and scores nothing: only the planner's own placements remain.
-struct NoPlacer;
-
-impl Placer for NoPlacer {
-    fn name(&self) -> &'static str {
-        "none"
-    }
-
-    fn place(
-        &self,
-        _query: &PlacementQuery,
-        _n: usize,
-        _rng: &mut Rng,
-    ) -> Result<Vec<ScoredPlacement>, PlacementError> {
-        Ok(Vec::new())
-    }
-}
+// Proposes nothing and scores nothing: only the planner's own placements remain.
+use crate::placement::NoPlacements as NoPlacer;
 
 #[test]
 fn an_object_seen_resting_is_offered_its_rest_elsewhere_on_the_table() {
