@@ -76,10 +76,10 @@ pub struct PlanArgs {
     out: PathBuf,
 }
 
-/// The observation of a scene file ([`regrasp::planner::observe_scene`]); a scene that gives
+/// The observation of a scene file ([`regrasp::eval::scene_input::observe_scene`]); a scene that gives
 /// none is bad input.
 pub fn observe(scene: &Scene, seed: u64) -> anyhow::Result<Observation> {
-    regrasp::planner::observe_scene(scene, seed).map_err(bad_input)
+    regrasp::eval::scene_input::observe_scene(scene, seed).map_err(bad_input)
 }
 
 /// Runs the command.

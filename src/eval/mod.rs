@@ -5,7 +5,8 @@
 //! **Owns:** reading the dataset's items for evaluation ([`data`]), the metrics ([`metrics`]), the
 //! evaluation loop over rounds, pairs and methods ([`protocol`]) and the report ([`report`]); the
 //! grasp hold benchmark ([`grasp`]); the physics verification of regrasp plans ([`verify`]); and
-//! the regrasp benchmark's problems ([`plan_suite`]) and report ([`plan_report`]).
+//! the regrasp benchmark's problems ([`plan_suite`]) and report ([`plan_report`]); what a scene
+//! file's cameras give the planner ([`scene_input`]).
 //! **Must not touch:** how a method places (it calls [`crate::placement::Placer`]), the judge's
 //! physics (it calls [`crate::sim::StabilityJudge::judge`] with the judge's settings), the
 //! dataset's byte format (it calls `dataset::npz`). The methods only ever see point clouds; the
@@ -20,6 +21,7 @@ pub mod plan_report;
 pub mod plan_suite;
 pub mod protocol;
 pub mod report;
+pub mod scene_input;
 pub mod verify;
 
 pub use protocol::{EntryResult, EvalOptions, EvalResults, MethodReport, RoundSummary, UnitDone, evaluate};

@@ -29,12 +29,13 @@
 //! and are confirmed stable by the judge.
 
 use super::grasp::{GraspEvalError, GraspEvalOptions, ObjectBody, cameras_around, settle_on_table, simulate_grasp};
+use super::scene_input::observe_scene;
 use crate::geometry::{PointCloud, Pose};
 use crate::grasp::{Grasp, GraspContext, check_grasp, synthesize};
 use crate::placement::NoPlacements;
 use crate::planner::graph::{check_goal_grasp, rejection_name};
 use crate::planner::task_file::parse_task;
-use crate::planner::{Planner, PlannerSettings, Problem, observe_scene};
+use crate::planner::{Planner, PlannerSettings, Problem};
 use crate::robot::obstacles::{CollisionScene, Obstacle, ObstacleSettings};
 use crate::seed;
 use crate::shapes::{Category, Shape, Split};

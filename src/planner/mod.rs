@@ -23,7 +23,6 @@
 pub mod graph;
 pub mod plan;
 pub mod problem;
-pub mod scene_input;
 pub mod search;
 pub mod task_file;
 
@@ -36,7 +35,6 @@ pub const PLANNING_CEM_ITERATIONS: usize = 0;
 pub use graph::{Planner, PlannerSettings};
 pub use plan::{PickPlace, Plan};
 pub use problem::{Arrangement, Observation, ObservedObject, Problem, Start, Task};
-pub use scene_input::{SceneInputError, observe_scene};
 pub use search::{NoPlan, SearchKind, SearchStats};
 pub use task_file::{TaskFileError, load_task};
 

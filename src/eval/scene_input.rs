@@ -1,11 +1,12 @@
 //! What a simulated scene file gives the planner: the [`Observation`] its cameras make, the
 //! stand-in for perception that `regrasp plan`, `regrasp eval plan` and the suite's premise
-//! check share, so that all three see exactly the same clouds.
+//! check share, so that all three see exactly the same clouds. It lives in `eval`, which plays
+//! the world: it renders the scene's true meshes, and hands the planner only the clouds (and
+//! the scene poses as pose estimates).
 //!
-//! **Owns:** [`observe_scene`], [`SceneInputError`]. **Must not touch:** the meshes beyond
-//! rendering them (the planner gets the clouds only, and the scene poses as pose estimates).
+//! **Owns:** [`observe_scene`], [`SceneInputError`]. **Must not touch:** the planner's search.
 
-use super::problem::{Observation, ObservedObject};
+use crate::planner::{Observation, ObservedObject};
 use crate::sim::camera::DepthCamera;
 use crate::sim::observe::{ObserveError, SceneObservation};
 use crate::sim::scene::Scene;
