@@ -285,7 +285,7 @@ fn parse_searches(list: &str) -> anyhow::Result<Vec<SearchKind>> {
 }
 
 /// Why a suite problem whose plan has no step counts as a failure.
-const STARTS_SOLVED: &str = "the target grasp is valid at the start as the planner sees the scene: the suite's premise (refused at the start, checked on its own rendering) failed on this observation; counted as a failure";
+const STARTS_SOLVED: &str = "the target grasp is valid at the start as the planner sees the scene, though the suite built the problem so that it is not; counted as a failure";
 
 /// Writes the problem's scene and task, reads them back as `regrasp plan` does, and runs every
 /// search on it: plan from the rendered clouds, then verify in physics.
@@ -350,9 +350,8 @@ fn run_problem(
         if let Ok(p) = &found
             && p.steps.is_empty()
         {
-            // Every suite problem needs a step (the suite refused G* at the start on its own
-            // rendering); one the planner's observation finds solved is not a regrasp problem,
-            // and a 0-step "plan" must not count as a verified one.
+            // Every suite problem needs a step (`plan_suite::starts_solved` checks it on this
+            // very observation); should one not, a 0-step "plan" must not count as verified.
             outcome.steps = Some(0);
             outcome.verified = Some(false);
             outcome.closed_loop = Some(false);

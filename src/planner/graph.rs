@@ -56,9 +56,9 @@ pub struct PlannerSettings {
     /// is offered the same way lowered as it is held, as a fallback: when no learned table
     /// placement keeps its up direction within `max_rest_tilt_deg`, and the classifier scores
     /// it above `threshold` or a stable face of its cloud's hull points within
-    /// `max_rest_tilt_deg` of down. The classifier scored bowls held upright 0.51 upright and
-    /// above the threshold only tilted 39–52° onto their rims (train in-hand suite, seed 3,
-    /// problem 16), and released so they rolled.
+    /// `max_rest_tilt_deg` of down. For bowls held upright the classifier scored the upright
+    /// placement 0.51 and only placements tilted 39–52° onto the rim above the threshold
+    /// (train in-hand suite, seed 3, problem 16); released tilted, they rolled.
     pub observed_rests: usize,
     /// A learned table placement of an object observed resting on the table is kept only when
     /// its down direction is within this angle of a face the object can rest on: a stable face
@@ -970,9 +970,7 @@ impl<'a> Planner<'a> {
     /// within `max_rest_tilt_deg` of straight down.
     fn held_on_a_rest(&self, hull: &ObjectHull) -> bool {
         let cos_max = self.settings.max_rest_tilt_deg.to_radians().cos();
-        self.settings.max_rest_tilt_deg > 0.0
-            && hull.com.is_some()
-            && hull.rests.iter().any(|r| r.normal.dot(&-Vector3::z()) >= cos_max)
+        self.settings.max_rest_tilt_deg > 0.0 && hull.rests.iter().any(|r| r.normal.dot(&-Vector3::z()) >= cos_max)
     }
 
     /// The classifier's score of `rest` (object `k` lowered as held) on the table of `query`,

@@ -6,7 +6,7 @@ use super::*;
 use crate::geometry::{Frame, PointCloud, Pose};
 use crate::grasp::antipodal::tests::box_cloud;
 use crate::grasp::{Grasp, GraspContext, check_grasp};
-use crate::placement::{PlacementError, PlacementQuery, Placer, ScoredPlacement};
+use crate::placement::{NoPlacements, PlacementError, PlacementQuery, Placer, ScoredPlacement};
 use crate::robot::obstacles::CollisionScene;
 use crate::seed::Rng;
 use nalgebra::{Point3, Translation3, UnitQuaternion, Vector3};
@@ -656,7 +656,7 @@ fn depth_noise_below_the_table_does_not_raise_an_observed_rest() {
         ..PlannerSettings::default()
     };
     let problem = Problem::new(&observation, &task, context.max_width()).unwrap();
-    let planner = Planner::new(problem, settings, &NoPlacer, &context).unwrap();
+    let planner = Planner::new(problem, settings, &NoPlacements, &context).unwrap();
     let start = planner.start();
     let offered = planner.placements(&start, 0, Support::Table(1)).unwrap();
     assert_eq!(offered.len(), 1);
@@ -712,9 +712,6 @@ fn table_placements_that_put_no_resting_face_down_are_refused() {
     }
 }
 
-// Proposes nothing and scores nothing: only the planner's own placements remain.
-use crate::placement::NoPlacements as NoPlacer;
-
 #[test]
 fn an_object_seen_resting_is_offered_its_rest_elsewhere_on_the_table() {
     // A box standing on the table, yawed 30°; the placer proposes nothing.
@@ -731,7 +728,7 @@ fn an_object_seen_resting_is_offered_its_rest_elsewhere_on_the_table() {
             ..PlannerSettings::default()
         };
         let problem = Problem::new(&observation, &task, context.max_width()).unwrap();
-        let planner = Planner::new(problem, settings, &NoPlacer, &context).unwrap();
+        let planner = Planner::new(problem, settings, &NoPlacements, &context).unwrap();
         let start = planner.start();
         planner
             .placements(&start, 0, Support::Table(1))
@@ -812,7 +809,7 @@ fn an_object_held_on_a_face_is_offered_lowered_as_held_when_the_placer_keeps_it_
     // held as observed would rest. Held upright 15 cm up: lowered as it is, at both headings,
     // onto patch 1.
     let held = Pose::translation(0.0, 0.1, 0.15);
-    let (upright, lowered) = offered(held, &NoPlacer);
+    let (upright, lowered) = offered(held, &NoPlacements);
     assert_eq!((upright.len(), lowered), (2, 2));
     let [cx, cy] = PlannerSettings::default().table_regions[1];
     for placed in &upright {
@@ -831,5 +828,5 @@ fn an_object_held_on_a_face_is_offered_lowered_as_held_when_the_placer_keeps_it_
         Translation3::new(0.0, 0.1, 0.15),
         UnitQuaternion::from_axis_angle(&Vector3::x_axis(), 40f64.to_radians()),
     );
-    assert_eq!(offered(tilted, &NoPlacer), (Vec::new(), 0));
+    assert_eq!(offered(tilted, &NoPlacements), (Vec::new(), 0));
 }
