@@ -330,8 +330,10 @@ pub fn verify_plan(
         // The executor re-checks the target grasp where it now sees the target (the table only:
         // the other objects have not moved since the plan), within the planner's tolerance.
         let table = crate::robot::obstacles::CollisionScene::default();
-        let valid = crate::planner::graph::goal_raises(&estimated, options.goal_lift)
-            .find(|p| check_grasp(&plan.target_grasp, p, &table, context, None).is_ok());
+        let valid =
+            crate::planner::graph::goal_raises(&plan.target_grasp, &estimated, &table, context, options.goal_lift)
+                .into_iter()
+                .find(|p| check_grasp(&plan.target_grasp, p, &table, context, None).is_ok());
         match valid {
             Some(p) => aim = p,
             None => {

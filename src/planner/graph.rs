@@ -120,6 +120,13 @@ pub struct PlannerSettings {
     /// the object drops the rest of the way (a placement predicted a hair too low would
     /// otherwise put the fingertips into the table). Default 0.005; valid [0, 0.05].
     pub release_height: f64,
+    /// How far above the hand lets go of an object put down in the rest it was observed in
+    /// (`observed_rests`, an object seen resting on the table), m. Default 0.001; valid
+    /// [0, `release_height`]. Why: that rest's height is the table's, known exactly, and a bowl
+    /// dropped onto its round foot rocks: released upright on the bare table in physics (the 8
+    /// train bowls at 40 headings, 3 trials each), 37 of 320 were still rocking when the
+    /// judge's window closed from 5 mm, 16 from 1 mm.
+    pub rest_release_height: f64,
     /// Goal tolerance: the target grasp counts as valid when it is with the TCP raised by up to
     /// this much (world z), m, tried in 1 mm steps. Default 0.004; valid [0, 0.02].
     pub goal_lift: f64,
@@ -160,6 +167,7 @@ impl Default for PlannerSettings {
             table_patch: 0.3,
             table_spacing: 0.01,
             release_height: 0.005,
+            rest_release_height: 0.001,
             goal_lift: 0.004,
             move_others: true,
             max_steps: 4,
@@ -224,6 +232,13 @@ impl PlannerSettings {
         if !(0.0..=0.05).contains(&self.release_height) {
             return Err(bad("release_height", self.release_height, "0 <= value <= 0.05 m"));
         }
+        if !(0.0..=self.release_height).contains(&self.rest_release_height) {
+            return Err(bad(
+                "rest_release_height",
+                self.rest_release_height,
+                "0 <= value <= release_height",
+            ));
+        }
         if !(0.0..=0.02).contains(&self.goal_lift) {
             return Err(bad("goal_lift", self.goal_lift, "0 <= value <= 0.02 m"));
         }
@@ -246,12 +261,38 @@ impl PlannerSettings {
 /// Step of the goal tolerance's TCP lift, m.
 const GOAL_LIFT_STEP: f64 = 0.001;
 
-/// The object poses the goal tolerance tries, in order: `pose` as it is, then raised in 1 mm
-/// steps up to `lift` (a predicted pose is a few millimetres off; a pinch a little higher still
-/// holds).
-pub fn goal_raises(pose: &Pose, lift: f64) -> impl Iterator<Item = Pose> + '_ {
+/// Added to an exact table deficit so that the raised gripper is clear of the limit, not on it, m.
+const DEFICIT_EPSILON: f64 = 1e-6;
+
+/// The object poses the goal tolerance tries for `grasp`, in order: `pose` as it is; raised by
+/// exactly what the gripper lacks there to clear the table limits of `scene` (at the grasp and
+/// the pre-grasp; [`crate::robot::collision::CollisionModel::gripper_table_deficit`]), when that
+/// is within `lift`; then raised in 1 mm steps up to `lift`. Why: a predicted pose is a few
+/// millimetres off and a pinch a little higher still holds, but a pinch of a thin handle with
+/// its tips at the limit slips out when it rises a whole millimetre for a pose estimate 0.3 mm
+/// low (the 23 blocked problems of two train suites: every target grasp held where the suite
+/// chose it; raised 0.25 mm, 2 slipped; 2 mm, 6).
+pub fn goal_raises(grasp: &Grasp, pose: &Pose, scene: &CollisionScene, context: &GraspContext, lift: f64) -> Vec<Pose> {
+    let raised = |dz: f64| Pose::translation(0.0, 0.0, dz) * pose;
+    let deficit = grasp.tcp_in_world(pose).map_or(0.0, |tcp| {
+        let opening = context.pregrasp_opening(grasp.width());
+        let model = &context.collision;
+        model
+            .gripper_table_deficit(&tcp, opening, scene)
+            .max(model.gripper_table_deficit(&context.pregrasp_of(&tcp), opening, scene))
+    });
     let steps = (lift / GOAL_LIFT_STEP).round() as usize;
-    (0..=steps).map(move |i| Pose::translation(0.0, 0.0, i as f64 * GOAL_LIFT_STEP) * pose)
+    let mut out = vec![*pose];
+    if deficit > 0.0 && deficit + DEFICIT_EPSILON <= lift {
+        out.push(raised(deficit + DEFICIT_EPSILON));
+    }
+    out.extend(
+        (1..=steps)
+            .map(|i| i as f64 * GOAL_LIFT_STEP)
+            .filter(|&dz| dz > deficit + DEFICIT_EPSILON)
+            .map(raised),
+    );
+    out
 }
 
 /// The target grasp checked on the object at `pose` within the goal tolerance
@@ -266,7 +307,7 @@ pub fn check_goal_grasp(
     lift: f64,
 ) -> Result<ReachedGrasp, GraspRejection> {
     let mut unraised = None;
-    for raised in goal_raises(pose, lift) {
+    for raised in goal_raises(grasp, pose, scene, context, lift) {
         let checked = check_grasp(grasp, &raised, scene, context, None);
         if checked.is_ok() {
             return checked;
@@ -470,6 +511,9 @@ pub struct Planner<'a> {
     hulls: RefCell<HashMap<usize, Rc<ObjectHull>>>,
     /// (object, pose id) of every lean placement: it touches the table and its support.
     leaning: RefCell<std::collections::HashSet<(usize, PoseId)>>,
+    /// (object, pose id) of every observed rest of an object seen resting on the table: its
+    /// height is the table's ([`PlannerSettings::rest_release_height`]).
+    exact_rests: RefCell<std::collections::HashSet<(usize, PoseId)>>,
     /// Judges leans on the planner's estimated hulls (never the true meshes).
     judge: StabilityJudge,
     /// The search's counters.
@@ -503,6 +547,7 @@ impl<'a> Planner<'a> {
             table_queries: RefCell::new(HashMap::new()),
             hulls: RefCell::new(HashMap::new()),
             leaning: RefCell::new(std::collections::HashSet::new()),
+            exact_rests: RefCell::new(std::collections::HashSet::new()),
             judge: StabilityJudge::new(JudgeSettings::default().without_drop()),
             counters: RefCell::new(Counters::default()),
         })
@@ -727,6 +772,11 @@ impl<'a> Planner<'a> {
             Support::Object(_) => scored.len(),
             _ => usize::MAX,
         };
+        // The observed rests come first among the table's additions.
+        let exact = match support {
+            Support::Table(_) if !self.starts_in_hand(k) => scored.len()..scored.len() + observed_kept,
+            _ => 0..0,
+        };
         scored.extend(turned);
         // How far each kept placement turns the object's up direction (diagnostics; tracing
         // evaluates it only when the event is enabled).
@@ -753,6 +803,9 @@ impl<'a> Planner<'a> {
                 let id = self.intern(k, pose);
                 if i >= first_lean {
                     self.leaning.borrow_mut().insert((k, id));
+                }
+                if exact.contains(&i) {
+                    self.exact_rests.borrow_mut().insert((k, id));
                 }
                 (id, s.score)
             })
@@ -1284,7 +1337,12 @@ impl<'a> Planner<'a> {
         let mut out = Vec::new();
         for &(to, score) in placements {
             // The hand lets go a little above the predicted pose; the object drops onto it.
-            let pose = Pose::translation(0.0, 0.0, self.settings.release_height) * self.pose(k, to);
+            let release = if self.exact_rests.borrow().contains(&(k, to)) {
+                self.settings.rest_release_height
+            } else {
+                self.settings.release_height
+            };
+            let pose = Pose::translation(0.0, 0.0, release) * self.pose(k, to);
             let leaning = self.is_lean(k, to);
             let mut found = grasps
                 .iter()

@@ -830,3 +830,86 @@ fn an_object_held_on_a_face_is_offered_lowered_as_held_when_the_placer_keeps_it_
     );
     assert_eq!(offered(tilted, &NoPlacements), (Vec::new(), 0));
 }
+
+/// A target grasp whose fingertips reach 0.3 mm below the table limit (a pose estimate a hair
+/// low) is raised by what it lacks, not by the goal tolerance's whole millimetre: a pinch of a
+/// thin handle that rises further slips out.
+#[test]
+fn a_target_grasp_a_hair_too_low_is_raised_by_what_it_lacks_and_no_more() {
+    let context = GraspContext::default_2f85();
+    let scene = CollisionScene::default();
+    // The box of `held_box` standing on the table.
+    let pose = Pose::translation(0.0, 0.1, 0.05);
+    let pinch_at = |z: f64| Grasp {
+        p: Point3::new(0.0, -0.03, z),
+        q: Point3::new(0.0, 0.03, z),
+        ..top_pinch()
+    };
+    let deficit = |g: &Grasp| {
+        let tcp = g.tcp_in_world(&pose).expect("a proper grasp");
+        context
+            .collision
+            .gripper_table_deficit(&tcp, context.pregrasp_opening(g.width()), &scene)
+    };
+    let low = pinch_at(-0.0495);
+    let reach = deficit(&low);
+    assert!(reach > 0.001, "the low pinch reaches {reach} m below the limit");
+    let grasp = pinch_at(-0.0495 + reach - 0.0003);
+    assert!((deficit(&grasp) - 0.0003).abs() < 1e-6);
+    assert!(check_grasp(&grasp, &pose, &scene, &context, None).is_err());
+
+    let lift = PlannerSettings::default().goal_lift;
+    let raises = graph::goal_raises(&grasp, &pose, &scene, &context, lift);
+    let heights: Vec<f64> = raises.iter().map(|p| p.translation.z - pose.translation.z).collect();
+    assert!((heights[1] - 0.0003).abs() < 1e-5, "raises {heights:?}");
+    assert!(heights.windows(2).all(|w| w[0] < w[1]) && heights.last().is_some_and(|&h| h <= lift + 1e-9));
+    let reached = graph::check_goal_grasp(&grasp, &pose, &scene, &context, lift).expect("valid once raised");
+    let unraised = grasp.tcp_in_world(&pose).expect("a proper grasp");
+    let rise = reached.tcp_in_world.translation.z - unraised.translation.z;
+    assert!((rise - 0.0003).abs() < 1e-5, "raised {rise} m");
+}
+
+/// The hand lets go of an object put down in the rest it was seen in 1 mm above it (that
+/// height is the table's), and of any other placement 5 mm above (predicted heights are a
+/// few millimetres off).
+#[test]
+fn an_object_put_down_in_its_observed_rest_is_let_go_lower_than_a_predicted_placement() {
+    let pose = Pose::translation(0.05, 0.0, 0.05);
+    let (observation, task) = resting_box(pose);
+    let context = GraspContext::default_2f85();
+    let settings = PlannerSettings {
+        turned_rests_per_support: 0,
+        observed_rests: 2,
+        ..PlannerSettings::default()
+    };
+    let problem = Problem::new(&observation, &task, context.max_width()).unwrap();
+    let planner = Planner::new(problem, settings.clone(), &FaceDownPlacer, &context).unwrap();
+    let start = planner.start();
+    let edges = planner.edges(&start, 0, Support::Table(1)).unwrap();
+    let (mut rests, mut predicted) = (0, 0);
+    for (edge, _) in &edges {
+        let placed = planner.pose(0, edge.to);
+        let at_tcp = placed * edge.grasp.tcp_in_object().unwrap();
+        let release = edge.place.tcp_in_world.translation.z - at_tcp.translation.z;
+        // The observed rests stand on the table (origin 5 cm up); the placer's 1 mm above it.
+        let observed_rest =
+            (placed.rotation * Vector3::z()).z > 1.0 - 1e-9 && (placed.translation.z - 0.05).abs() < 2e-4;
+        if observed_rest {
+            rests += 1;
+            assert!(
+                (release - settings.rest_release_height).abs() < 1e-9,
+                "released {release} m up"
+            );
+        } else {
+            predicted += 1;
+            assert!(
+                (release - settings.release_height).abs() < 1e-9,
+                "released {release} m up"
+            );
+        }
+    }
+    assert!(
+        rests > 0 && predicted > 0,
+        "{rests} observed rests and {predicted} predicted placements"
+    );
+}

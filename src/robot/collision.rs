@@ -595,6 +595,25 @@ impl CollisionModel {
         Ok(())
     }
 
+    /// How far the gripper with its TCP at `tcp_in_world` and the pads `opening` apart reaches
+    /// below the table limits of [`Self::gripper_collision`] (the fingertip limit for the
+    /// fingers, the table limit for the rest), m; 0 when every piece is above its limit. Raising
+    /// the TCP by this much (and no more) clears the table: a pinch of a thin handle that rises
+    /// a millimetre further holds it above its widest point and lets it slip out.
+    pub fn gripper_table_deficit(&self, tcp_in_world: &Pose, opening: f64, scene: &CollisionScene) -> f64 {
+        let tcp = glam_adapter::to_glam_pose(tcp_in_world);
+        let half = (self.gripper.clamp_opening(opening) / 2.0) as f32;
+        self.gripper_pieces
+            .iter()
+            .map(|p| {
+                let mut part_in_tcp = p.shape_in_owner;
+                part_in_tcp.translation.y += p.finger_sign * half;
+                let lowest = p.shape.compute_aabb(&(tcp * part_in_tcp)).mins.z as f64;
+                self.table_limit_of(p, scene) - lowest
+            })
+            .fold(0.0, f64::max)
+    }
+
     /// The gripper alone, with its TCP at `tcp_in_world` and the pads `opening` apart (m, clamped
     /// to the stroke), against the table and every obstacle except the one named `ignore` (the
     /// grasped object, whose cloud the pads touch). `None` when free.
