@@ -319,7 +319,7 @@ impl ContactPair {
 /// contact distance the gripper can take with its clearance: stroke − 2 · clearance) and the
 /// line between the points is within `atan(μ)` of both (unoriented) normals. The pads close along
 /// the normals' mean (`closing_line`): the contacts keep their midpoint and distance and lie on
-/// that line, which must be more than about 26° from the vertical ([`MAX_VERTICAL_CLOSING_COS`]).
+/// that line, which must be more than about 26° from the vertical (`MAX_VERTICAL_CLOSING_COS`).
 /// Every anchor is paired with its
 /// best partner among all kept points, and of pairs whose midpoints fall in the same cell of edge
 /// `2 · support_radius` only the best, so the list spreads over the object.
@@ -340,6 +340,18 @@ pub fn contact_pairs(
     down: &Vector3<f64>,
     settings: &GraspSettings,
 ) -> Vec<ContactPair> {
+    contact_pairs_for_mass(cloud, max_width, down, &cloud.mass_estimate(down), settings)
+}
+
+/// [`contact_pairs`] with the cloud's [`PreparedCloud::mass_estimate`] for `down` computed by the
+/// caller, who shares it with [`super::edge::edge_pairs`].
+pub fn contact_pairs_for_mass(
+    cloud: &PreparedCloud,
+    max_width: f64,
+    down: &Vector3<f64>,
+    mass: &MassEstimate,
+    settings: &GraspSettings,
+) -> Vec<ContactPair> {
     let cone = settings.cone_half_angle();
     let cos_cone = cone.cos() as f32;
     let min_w = settings.min_width as f32;
@@ -348,7 +360,6 @@ pub fn contact_pairs(
         return Vec::new();
     }
     let down32: Vector3<f32> = down.cast();
-    let mass = cloud.mass_estimate(down);
     let mut best: Vec<Option<ContactPair>> = vec![None; cloud.anchors.len()];
     for (slot, &i) in best.iter_mut().zip(&cloud.anchors) {
         let (pi, ni) = (&cloud.points[i], &cloud.normals[i]);
@@ -374,7 +385,7 @@ pub fn contact_pairs(
             }
             let angle = (ci.min(cj).min(1.0) as f64).acos();
             let (a, b, closing) = if i < j { (i, j, closing) } else { (j, i, -closing) };
-            let pair = score(cloud, &mass, a, b, &closing.cast(), angle, cone, max_width, down);
+            let pair = score(cloud, mass, a, b, &closing.cast(), angle, cone, max_width, down);
             if slot.is_none_or(|best| pair.quality > best.quality) {
                 *slot = Some(pair);
             }

@@ -17,7 +17,7 @@
 //! the physics evaluation (`regrasp eval grasps`) measures whether the assumption holds.
 
 use super::GraspSettings;
-use super::antipodal::{ContactPair, PreparedCloud, pair_quality};
+use super::antipodal::{ContactPair, MassEstimate, PreparedCloud, pair_quality};
 use crate::geometry::Pose;
 use nalgebra::{Point3, Vector3};
 use std::collections::HashSet;
@@ -56,22 +56,24 @@ const EDGE_ANTIPODALITY: f64 = 0.5;
 ///
 /// `tip_height` is the lowest world height the pad tips may reach (the table's fingertip limit
 /// plus a hair), `max_width` the widest contact distance the gripper takes, `down` the world's
-/// −z in the object frame. Anchors at most [`GraspSettings::edge_max_height`] above
-/// `tip_height` whose normal is within about 45° of the vertical ([`MIN_TOP_FACING`]) are
-/// walked: for each of [`EDGE_DIRECTIONS`] horizontal directions `u`, the points
-/// within [`BAND`] of the line through the anchor along `u` are ordered along it and followed
-/// from the anchor both ways until a gap wider than [`MAX_GAP`]; the two ends (pushed out by
-/// [`EDGE_EXTEND`]) are the contacts when the run fits `[min_width, max_width]`. The contacts
+/// −z in the object frame, `mass` the cloud's [`PreparedCloud::mass_estimate`] for it. Anchors at most [`GraspSettings::edge_max_height`] above
+/// `tip_height` whose normal is within about 45° of the vertical (`MIN_TOP_FACING`) are
+/// walked: for each of `EDGE_DIRECTIONS` horizontal directions `u`, the points
+/// within `BAND` of the line through the anchor along `u` are ordered along it and followed
+/// from the anchor both ways until a gap wider than `MAX_GAP`; the two ends (pushed out by
+/// `EDGE_EXTEND`) are the contacts when the run fits `[min_width, max_width]`. The contacts
 /// sit halfway between `tip_height` and the lower of the two ends' tops (the highest point
-/// within [`END_WINDOW`] of each end), which must stand [`MIN_EDGE`] above `tip_height`; the
+/// within `END_WINDOW` of each end), which must stand `MIN_EDGE` above `tip_height`; the
 /// pair's [`ContactPair::tip_margin`] puts the pad tips at `tip_height`. The outline's normal at
 /// each end (the opposite of the mean horizontal offset of its neighbours within
-/// [`OUTLINE_RADIUS`]) must lie within the friction cone of the closing line; the larger of the
+/// `OUTLINE_RADIUS`) must lie within the friction cone of the closing line; the larger of the
 /// two angles is the pair's `angle`. Each anchor keeps its
 /// best direction, and of pairs whose midpoints share a cell of edge `2 · support_radius` only
 /// the best. Quality as [`super::antipodal::contact_pairs`], with antipodality
-/// [`EDGE_ANTIPODALITY`] · (1 − angle / atan(μ)) · min(1, bite / [`FULL_EDGE`]), the bite
+/// `EDGE_ANTIPODALITY` · (1 − angle / atan(μ)) · min(1, bite / `FULL_EDGE`), the bite
 /// being the edge height the pads cover (top − `tip_height`).
+// The mass estimate is the caller's, shared with the antipodal pairs.
+#[allow(clippy::too_many_arguments)]
 pub fn edge_pairs(
     cloud: &PreparedCloud,
     object_in_world: &Pose,
@@ -79,13 +81,13 @@ pub fn edge_pairs(
     max_width: f64,
     max_tip_margin: f64,
     down: &Vector3<f64>,
+    mass: &MassEstimate,
     settings: &GraspSettings,
 ) -> Vec<ContactPair> {
     if !settings.edge_pairs || !tip_height.is_finite() || max_width <= settings.min_width || cloud.is_empty() {
         return Vec::new();
     }
     let world: Vec<Point3<f64>> = cloud.points.iter().map(|p| object_in_world * p.cast::<f64>()).collect();
-    let mass = cloud.mass_estimate(down);
     let world_in_object = object_in_world.inverse();
     let low: Vec<usize> = cloud
         .anchors
@@ -167,7 +169,7 @@ pub fn edge_pairs(
             let (p, q) = (at_height(s0), at_height(s1));
             let bite = ((top - tip_height) / FULL_EDGE).min(1.0);
             let antipodal = EDGE_ANTIPODALITY * (1.0 - angle / settings.cone_half_angle()) * bite;
-            let quality = pair_quality(cloud, &mass, i, j, &p, &q, antipodal, max_width, down);
+            let quality = pair_quality(cloud, mass, i, j, &p, &q, antipodal, max_width, down);
             let pair = ContactPair {
                 i: i.min(j),
                 j: i.max(j),
@@ -249,7 +251,8 @@ mod tests {
         let settings = GraspSettings::default();
         let prepared = PreparedCloud::new(cloud, &settings).unwrap();
         let down = object_in_world.rotation.inverse() * -Vector3::z();
-        edge_pairs(&prepared, object_in_world, tip, 0.069, 0.0195, &down, &settings)
+        let mass = prepared.mass_estimate(&down);
+        edge_pairs(&prepared, object_in_world, tip, 0.069, 0.0195, &down, &mass, &settings)
     }
 
     #[test]
@@ -307,6 +310,19 @@ mod tests {
         };
         let cloud = flat_strip(0.14, 0.014, 0.006, 0.003);
         let prepared = PreparedCloud::new(&cloud, &off).unwrap();
-        assert!(edge_pairs(&prepared, &Pose::identity(), tip, 0.069, 0.0195, &-Vector3::z(), &off).is_empty());
+        let mass = prepared.mass_estimate(&-Vector3::z());
+        assert!(
+            edge_pairs(
+                &prepared,
+                &Pose::identity(),
+                tip,
+                0.069,
+                0.0195,
+                &-Vector3::z(),
+                &mass,
+                &off
+            )
+            .is_empty()
+        );
     }
 }

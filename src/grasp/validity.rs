@@ -9,7 +9,7 @@
 //!
 //! **Main types:** [`GraspContext`], [`GraspRejection`], [`Synthesis`], [`Rejections`].
 
-use super::antipodal::{PreparedCloud, approach_directions, contact_pairs};
+use super::antipodal::{PreparedCloud, approach_directions, contact_pairs_for_mass};
 use super::edge::edge_pairs;
 use super::{Grasp, GraspError, GraspSettings, is_finite_pose};
 use crate::geometry::{Frame, PointCloud, Pose};
@@ -348,7 +348,7 @@ impl PairFrame {
 /// it may contain the grasped object's own obstacle under `object_id`, which is then skipped
 /// (the pads touch it by design; the object's own cloud is checked point by point instead).
 ///
-/// Pairs are the antipodal pairs ([`contact_pairs`]) and the footprint pinches of an object
+/// Pairs are the antipodal pairs ([`super::antipodal::contact_pairs`]) and the footprint pinches of an object
 /// lying low ([`edge_pairs`], tips at the scene's fingertip limit), taken best first; for each,
 /// the approach directions are tried from the one closest to straight down (world −z) outwards,
 /// each first with the pads centred on the contacts and then with the contacts `pad_tip_margin`
@@ -556,7 +556,9 @@ fn prepare_pairs(
     let prepared = PreparedCloud::new(&cloud_in_object, settings)?;
     let max_width = context.max_width();
     let down_in_object = world_in_object.rotation * -Vector3::z();
-    let mut pairs = contact_pairs(&prepared, max_width, &down_in_object, settings);
+    // One mass estimate for both kinds of pair: it depends on the cloud and down only.
+    let mass = prepared.mass_estimate(&down_in_object);
+    let mut pairs = contact_pairs_for_mass(&prepared, max_width, &down_in_object, &mass, settings);
     // The pads' tips may come this low beside an object lying flat (a hair above the limit,
     // so the grasp pose itself passes the fingertip test).
     let tip_height = scene.fingertip_limit() + TIP_ABOVE_LIMIT;
@@ -567,6 +569,7 @@ fn prepare_pairs(
         max_width,
         context.gripper().pad_depth(),
         &down_in_object,
+        &mass,
         settings,
     ));
     pairs.sort_by(|a, b| b.quality.total_cmp(&a.quality).then((a.i, a.j).cmp(&(b.i, b.j))));

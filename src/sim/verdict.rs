@@ -105,7 +105,7 @@ pub struct Verdict {
     pub sim_time: Duration,
 }
 
-/// The result of [`StabilityJudge::judge_robust`].
+/// The result of [`crate::sim::judge::StabilityJudge::judge_robust`].
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct RobustVerdict {
     /// Stable in every trial.
@@ -114,7 +114,7 @@ pub struct RobustVerdict {
     pub trials: usize,
     /// The verdict of each trial run, in order; trial 0 is the unperturbed one. Trials stop at the
     /// first failure, so an unstable pose has fewer verdicts than `trials`. Never empty when
-    /// made by [`StabilityJudge::judge_robust`], but a deserialised or hand-built value may be.
+    /// made by [`crate::sim::judge::StabilityJudge::judge_robust`], but a deserialised or hand-built value may be.
     pub verdicts: Vec<Verdict>,
 }
 
