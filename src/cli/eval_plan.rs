@@ -54,6 +54,9 @@ pub struct EvalPlanArgs {
     /// Most pick-and-place steps.
     #[arg(long, default_value_t = PlannerSettings::default().max_steps)]
     max_steps: usize,
+    /// Most nodes each search expands.
+    #[arg(long, default_value_t = PlannerSettings::default().max_nodes)]
+    max_nodes: usize,
     /// Wall-clock budget of each search, s.
     #[arg(long, default_value_t = 30.0)]
     time_budget: f64,
@@ -106,6 +109,7 @@ pub fn run(args: EvalPlanArgs) -> anyhow::Result<()> {
         turn_grasps: args.placement.turn_grasps,
         share_table_queries: !args.placement.query_every_patch,
         max_steps: args.max_steps,
+        max_nodes: args.max_nodes,
         time_budget_s: args.time_budget,
         ..PlannerSettings::default()
     };
@@ -208,6 +212,7 @@ pub fn run(args: EvalPlanArgs) -> anyhow::Result<()> {
         "query_every_patch": args.placement.query_every_patch,
         "cem_iterations": args.cem_iterations,
         "max_steps": args.max_steps,
+        "max_nodes": args.max_nodes,
         "time_budget_s": args.time_budget,
         "trials": args.trials,
         "replans": args.replans,
@@ -217,7 +222,7 @@ pub fn run(args: EvalPlanArgs) -> anyhow::Result<()> {
     });
     let report = PlanSuiteReport::new(&searches, outcomes, protocol);
     let command = format!(
-        "regrasp eval plan --problems {} --seed {} --split {} --kinds {} --searches {} --proposals {} --turned-rests {} --start-grasps {} --unpickable-grasps {} --observed-rests {} --max-rest-tilt {} --leans {} --lean-trials {} --turn-grasps {}{} --cem-iterations {} --max-steps {} --time-budget {} --trials {} --replans {} --backend {} --jobs {} --out {}",
+        "regrasp eval plan --problems {} --seed {} --split {} --kinds {} --searches {} --proposals {} --turned-rests {} --start-grasps {} --unpickable-grasps {} --observed-rests {} --max-rest-tilt {} --leans {} --lean-trials {} --turn-grasps {}{} --cem-iterations {} --max-steps {} --max-nodes {} --time-budget {} --trials {} --replans {} --backend {} --jobs {} --out {}",
         args.problems,
         args.seed,
         args.split,
@@ -239,6 +244,7 @@ pub fn run(args: EvalPlanArgs) -> anyhow::Result<()> {
         },
         args.cem_iterations,
         args.max_steps,
+        args.max_nodes,
         args.time_budget,
         args.trials,
         args.replans,
