@@ -349,6 +349,7 @@ fn run_problem(
             motion_rad: None,
             verified: None,
             failure: None,
+            cause: found.as_ref().err().map(|n| n.label().to_string()),
             replans: 0,
             closed_loop: None,
             closed_loop_failure: None,
@@ -362,6 +363,7 @@ fn run_problem(
             outcome.verified = Some(false);
             outcome.closed_loop = Some(false);
             outcome.failure = Some(STARTS_SOLVED.to_string());
+            outcome.cause = Some("the planner found it solved at the start".into());
             outcome.closed_loop_failure = outcome.failure.clone();
         } else if let Ok(p) = &found {
             outcome.steps = Some(p.steps.len());
@@ -374,6 +376,9 @@ fn run_problem(
             let first = run.runs.first();
             outcome.verified = Some(first.is_some_and(|v| v.success));
             outcome.failure = first.and_then(|v| v.first_failure.clone());
+            outcome.cause = first
+                .filter(|v| !v.success)
+                .map(|v| v.failure_kind.map_or("other", |k| k.label()).to_string());
             outcome.replans = run.replans();
             outcome.closed_loop = Some(run.success);
             outcome.closed_loop_failure = run

@@ -40,6 +40,9 @@ pub struct SearchOutcome {
     pub verified: Option<bool>,
     /// The first failing step and why.
     pub failure: Option<String>,
+    /// Why the problem failed as found, in a few words (`NoPlan::label`, `RunFailure::label`);
+    /// `None` when it was verified.
+    pub cause: Option<String>,
     /// Plans made again from where a failed run left the objects (`eval::verify::ClosedLoop`).
     pub replans: usize,
     /// Whether a run ended with the target grasp held, re-plans included (`None`: no plan).
@@ -275,6 +278,7 @@ impl PlanSuiteReport {
             "Per target category",
             self.categories.iter().map(|(c, v)| (c.to_string(), v)).collect(),
         );
+        self.causes_table(&mut s, &name);
         s += "\n## Problems\n\n| problem | support | why not direct | search | plan | s | verified |\n|---|---|---|---|---|---:|---|\n";
         for p in &self.problems {
             for o in &p.searches {
@@ -322,6 +326,49 @@ impl PlanSuiteReport {
     }
 }
 
+impl PlanSuiteReport {
+    /// Failures as found, counted by cause per search (most frequent in the first search first).
+    fn causes_table(&self, s: &mut String, name: &dyn Fn(SearchKind) -> &'static str) {
+        let mut causes: Vec<(String, Vec<usize>)> = Vec::new();
+        for p in &self.problems {
+            for (i, o) in p.searches.iter().enumerate() {
+                let Some(cause) = &o.cause else { continue };
+                let row = match causes.iter().position(|(c, _)| c == cause) {
+                    Some(r) => r,
+                    None => {
+                        causes.push((cause.clone(), vec![0; self.searches.len()]));
+                        causes.len() - 1
+                    }
+                };
+                if let Some(n) = causes[row].1.get_mut(i) {
+                    *n += 1;
+                }
+            }
+        }
+        if causes.is_empty() {
+            return;
+        }
+        causes.sort_by(|a, b| b.1.cmp(&a.1).then_with(|| a.0.cmp(&b.0)));
+        let _ = writeln!(s, "\n## Why problems failed (as found)\n");
+        s.push_str("| cause |");
+        for m in &self.searches {
+            let _ = write!(s, " {} |", name(m.search));
+        }
+        s.push_str("\n|---|");
+        for _ in &self.searches {
+            s.push_str("---:|");
+        }
+        s.push('\n');
+        for (cause, counts) in causes {
+            let _ = write!(s, "| {cause} |");
+            for n in counts {
+                let _ = write!(s, " {n} |");
+            }
+            s.push('\n');
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -339,10 +386,65 @@ mod tests {
             motion_rad: None,
             verified,
             failure: None,
+            cause: None,
             replans: 0,
             closed_loop: verified,
             closed_loop_failure: None,
         }
+    }
+
+    #[test]
+    fn the_report_counts_failures_by_cause_for_each_search() {
+        let failed = |cause: &str, found: bool| SearchOutcome {
+            cause: Some(cause.into()),
+            ..outcome(found, found.then_some(false), 1.0)
+        };
+        let problem = |i: usize, searches: Vec<SearchOutcome>| ProblemOutcome {
+            problem: SuiteProblem {
+                index: i,
+                name: format!("{i:02}-spoon-in-hand"),
+                kind: ProblemKind::InHand,
+                target: Category::Spoon,
+                support: Category::Mug,
+                attempt: 0,
+                why_not_direct: "held by another grasp".into(),
+                scene_toml: String::new(),
+                task_toml: String::new(),
+            },
+            searches,
+        };
+        let slipped = "a pick slipped";
+        let budget = "no plan: the search budget ran out";
+        let problems = vec![
+            problem(0, vec![failed(slipped, true), outcome(true, Some(true), 1.0)]),
+            problem(1, vec![failed(slipped, true), failed(budget, false)]),
+            problem(2, vec![failed(budget, false), failed(budget, false)]),
+            problem(3, vec![outcome(true, Some(true), 1.0), outcome(true, Some(true), 1.0)]),
+        ];
+        let searches = [SearchKind::BestFirst, SearchKind::DepthFirst];
+        let md = PlanSuiteReport::new(&searches, problems, serde_json::json!({})).to_markdown("regrasp eval plan");
+        let table = md
+            .split("## Why problems failed (as found)")
+            .nth(1)
+            .expect("the causes table");
+        // Best-first: 2 slips, 1 budget; depth-first: 0 slips, 2 budgets. Most frequent first.
+        let rows: Vec<&str> = table
+            .lines()
+            .filter(|l| l.starts_with("| a ") || l.starts_with("| no "))
+            .collect();
+        assert_eq!(
+            rows,
+            vec![
+                "| a pick slipped | 2 | 0 |",
+                "| no plan: the search budget ran out | 1 | 2 |"
+            ]
+        );
+        let clean = vec![problem(
+            0,
+            vec![outcome(true, Some(true), 1.0), outcome(true, Some(true), 1.0)],
+        )];
+        let md = PlanSuiteReport::new(&searches, clean, serde_json::json!({})).to_markdown("regrasp eval plan");
+        assert!(!md.contains("Why problems failed"), "no table when nothing failed");
     }
 
     #[test]

@@ -119,6 +119,39 @@ pub struct StepOutcome {
 /// cameras would see after a step.
 pub type Observe<'a> = &'a dyn Fn(&[Pose], u64) -> Vec<PointCloud>;
 
+/// What went wrong first in a run, for counting failures by cause (the words are in
+/// [`Verification::first_failure`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RunFailure {
+    /// A pick did not hold the object.
+    PickSlipped,
+    /// A placement failed the judge (moved, turned or rocked too far).
+    PlacementUnstable,
+    /// The target settled where the target grasp is no longer executable.
+    TargetGraspNotExecutable,
+    /// The final grasp did not hold the target.
+    FinalGraspSlipped,
+    /// The final grasp held, outside the tolerance of the target grasp.
+    FinalGraspOff,
+    /// The target grasp has no TCP frame.
+    TargetGraspDegenerate,
+}
+
+impl RunFailure {
+    /// A short label, for reports.
+    pub fn label(self) -> &'static str {
+        match self {
+            RunFailure::PickSlipped => "a pick slipped",
+            RunFailure::PlacementUnstable => "a placement was not stable",
+            RunFailure::TargetGraspNotExecutable => "the target settled where its grasp is not executable",
+            RunFailure::FinalGraspSlipped => "the final grasp slipped",
+            RunFailure::FinalGraspOff => "the final grasp was outside the tolerance",
+            RunFailure::TargetGraspDegenerate => "the target grasp is degenerate",
+        }
+    }
+}
+
 /// The verification of a plan.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct Verification {
@@ -126,6 +159,8 @@ pub struct Verification {
     pub success: bool,
     /// The first step that failed and why (`None` on success).
     pub first_failure: Option<String>,
+    /// The kind of that failure.
+    pub failure_kind: Option<RunFailure>,
     /// The steps executed (up to the first failure).
     pub steps: Vec<StepOutcome>,
     /// Whether the final grasp held (`None` when not reached).
@@ -187,6 +222,7 @@ pub fn verify_plan(
     let mut out = Verification {
         success: false,
         first_failure: None,
+        failure_kind: None,
         steps: Vec::new(),
         final_held: None,
         final_offset_m: None,
@@ -263,6 +299,7 @@ pub fn verify_plan(
         };
         if pick_held == Some(false) {
             out.first_failure = Some(format!("step {}: the pick of the {} did not hold", i + 1, step.object));
+            out.failure_kind = Some(RunFailure::PickSlipped);
             out.steps.push(outcome);
             return Ok(out);
         }
@@ -293,6 +330,7 @@ pub fn verify_plan(
                 .deciding()
                 .map_or_else(|| "not judged".to_string(), |(_, v)| format!("{:?}", v.reason));
             outcome.placement_failure = Some(reason.clone());
+            out.failure_kind = Some(RunFailure::PlacementUnstable);
             out.first_failure = Some(format!(
                 "step {}: the {} on the {} is not stable in physics ({reason})",
                 i + 1,
@@ -318,6 +356,7 @@ pub fn verify_plan(
     let tcp = model.tcp_in_world(&plan.final_joints);
     let Some(target_tcp_in_object) = plan.target_grasp.tcp_in_object() else {
         out.first_failure = Some("the target grasp is degenerate".into());
+        out.failure_kind = Some(RunFailure::TargetGraspDegenerate);
         return Ok(out);
     };
     let planned_object = tcp * target_tcp_in_object.inverse();
@@ -337,6 +376,7 @@ pub fn verify_plan(
         match valid {
             Some(p) => aim = p,
             None => {
+                out.failure_kind = Some(RunFailure::TargetGraspNotExecutable);
                 out.first_failure = Some(match out.steps.last() {
                     Some(last) => format!(
                         "the {} settled where the target grasp is not executable (it settled {:.1} mm / {:.1}° from the prediction): a re-plan is needed",
@@ -367,7 +407,9 @@ pub fn verify_plan(
     out.success = held && close;
     if !held {
         out.first_failure = Some(format!("the final grasp of the {} did not hold", plan.target));
+        out.failure_kind = Some(RunFailure::FinalGraspSlipped);
     } else if !close {
+        out.failure_kind = Some(RunFailure::FinalGraspOff);
         out.first_failure = Some(format!(
             "the final grasp is {:.1} mm / {:.1}° from the target grasp (tolerance {:.0} mm / {:.0}°)",
             delta.translation * 1e3,
@@ -585,6 +627,7 @@ mod tests {
                 .as_deref()
                 .is_some_and(|f| f.contains("not stable"))
         );
+        assert_eq!(run.runs[0].failure_kind, Some(RunFailure::PlacementUnstable));
         assert_eq!(run.no_replan.as_deref(), Some("no plan from there"));
         assert_eq!(seen.len(), 1);
         let (world, attempt) = &seen[0];

@@ -111,6 +111,18 @@ pub enum NoPlan {
     },
 }
 
+impl NoPlan {
+    /// A short label of the reason, for counting failures by cause.
+    pub fn label(&self) -> &'static str {
+        match self {
+            NoPlan::NoStablePlacement { .. } => "no plan: no stable placement",
+            NoPlan::NoCommonGrasp { .. } => "no plan: no common grasp",
+            NoPlan::TargetGraspUnreachable { .. } => "no plan: the target grasp unreachable",
+            NoPlan::Budget { .. } => "no plan: the search budget ran out",
+        }
+    }
+}
+
 /// What a search did.
 #[derive(Clone, Debug, Default, serde::Serialize)]
 pub struct SearchStats {
