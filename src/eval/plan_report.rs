@@ -324,9 +324,7 @@ impl PlanSuiteReport {
         }
         s
     }
-}
 
-impl PlanSuiteReport {
     /// Failures as found, counted by cause per search (most frequent in the first search first).
     fn causes_table(&self, s: &mut String, name: &dyn Fn(SearchKind) -> &'static str) {
         let mut causes: Vec<(String, Vec<usize>)> = Vec::new();

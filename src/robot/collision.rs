@@ -602,16 +602,26 @@ impl CollisionModel {
     /// a millimetre further holds it above its widest point and lets it slip out.
     pub fn gripper_table_deficit(&self, tcp_in_world: &Pose, opening: f64, scene: &CollisionScene) -> f64 {
         let tcp = glam_adapter::to_glam_pose(tcp_in_world);
-        let half = (self.gripper.clamp_opening(opening) / 2.0) as f32;
         self.gripper_pieces
             .iter()
             .map(|p| {
-                let mut part_in_tcp = p.shape_in_owner;
-                part_in_tcp.translation.y += p.finger_sign * half;
-                let lowest = p.shape.compute_aabb(&(tcp * part_in_tcp)).mins.z as f64;
+                let lowest = self.gripper_piece_at(p, &tcp, opening).aabb.mins.z as f64;
                 self.table_limit_of(p, scene) - lowest
             })
             .fold(0.0, f64::max)
+    }
+
+    /// Gripper piece `piece` placed for the TCP at `tcp` with the pads `opening` apart (clamped
+    /// to the stroke).
+    fn gripper_piece_at(&self, piece: &Piece, tcp: &Pose3, opening: f64) -> Placed {
+        let half = (self.gripper.clamp_opening(opening) / 2.0) as f32;
+        let mut part_in_tcp = piece.shape_in_owner;
+        part_in_tcp.translation.y += piece.finger_sign * half;
+        let pose = *tcp * part_in_tcp;
+        Placed {
+            pose,
+            aabb: piece.shape.compute_aabb(&pose),
+        }
     }
 
     /// The gripper alone, with its TCP at `tcp_in_world` and the pads `opening` apart (m, clamped
@@ -635,16 +645,9 @@ impl CollisionModel {
             });
         }
         let tcp = glam_adapter::to_glam_pose(tcp_in_world);
-        let half = (self.gripper.clamp_opening(opening) / 2.0) as f32;
         let skip = |o: &Obstacle| Some(o.id()) == ignore;
         for (k, p) in self.gripper_pieces.iter().enumerate() {
-            let mut part_in_tcp = p.shape_in_owner;
-            part_in_tcp.translation.y += p.finger_sign * half;
-            let pose = tcp * part_in_tcp;
-            let placed = Placed {
-                pose,
-                aabb: p.shape.compute_aabb(&pose),
-            };
+            let placed = self.gripper_piece_at(p, &tcp, opening);
             let table_limit = Some(self.table_limit_of(p, scene));
             if let Err(c) = self.against_scene(&placed, &p.shape, table_limit, scene, skip, || {
                 Body::Gripper(self.gripper_names[k])
