@@ -240,7 +240,18 @@ pub fn verify_plan(
             .get(k)
             .and_then(|c| register(&models[k].points, &c.points, planned, &options.icp));
         let estimated = found.map_or(*planned, |r| r.model_in_scene);
-        (estimated, Some(pose_delta(&estimated, &poses[k]).translation))
+        let error = pose_delta(&estimated, &poses[k]);
+        let before = pose_delta(planned, &poses[k]);
+        // The verifier plays the world, so it can say how far the executor's belief is off.
+        tracing::debug!(
+            object = k,
+            planned_mm = before.translation * 1e3,
+            planned_deg = before.rotation.to_degrees(),
+            estimate_mm = error.translation * 1e3,
+            estimate_deg = error.rotation.to_degrees(),
+            "re-perceived"
+        );
+        (estimated, Some(error.translation))
     };
     // Whether each object rests on the table (else on another object, or in the hand): its
     // lowest point at the table. After planning again an object may start on another.

@@ -1,12 +1,23 @@
-//! Rigid registration of a partial cloud to an object's model cloud: trimmed point-to-point ICP.
+//! Rigid registration of a partial cloud to an object's model cloud: point-to-point ICP,
+//! trimmed on request.
 //!
 //! **Owns:** [`IcpSettings`], [`register`] and the closed-form best rigid motion of matched
 //! points ([`best_rigid_motion`], Kabsch by SVD). **Must not touch:** where the clouds come from.
 //!
 //! Both clouds are partial views, usually from different viewpoints, so matches go from the
 //! observed cloud to the model (every observed point has a true counterpart on the object; model
-//! points the new view does not see have none), and only the nearest `trim` fraction of the
-//! matches within `max_distance` count, which drops the points the model never saw.
+//! points the new view does not see have none). Matches farther than `max_distance` never count;
+//! a `trim` below 1 also drops all but the nearest fraction of the rest.
+//!
+//! Why no trim by default: a pose is often fixed along one direction by a few points only. A
+//! mug lying on its side is fixed in roll by its handle alone (the wall matches itself at any
+//! roll), and while the roll is off the handle's points are the ones that match worst, so a trim
+//! of 0.8 drops exactly them: a synthetic mug rolled 11° (a test below) stays 12° off trimmed
+//! and is recovered to a fraction of a degree untrimmed. Convergence along such a direction is
+//! slow (each iteration moves the pose part of the way), hence 100 iterations. Point to plane
+//! was tried and not kept: it converges in fewer iterations, but on a flat spoon seen again from
+//! where it lay it drifted 1.3 mm / 2.9° from the true pose (normals fitted to a noisy 2 mm thin
+//! cloud point anywhere), against 0.2 mm / 0.8° point to point.
 
 use super::{PointIndex, Pose};
 use nalgebra::{Matrix3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
@@ -14,11 +25,12 @@ use nalgebra::{Matrix3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3
 /// Parameters of [`register`]. Lengths in metres.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct IcpSettings {
-    /// Most iterations. Default 40.
+    /// Most iterations. Default 100.
     pub iterations: usize,
     /// Matches farther apart are never used, m. Default 0.03.
     pub max_distance: f64,
-    /// Fraction of the nearest matches used per iteration. Default 0.8.
+    /// Fraction of the nearest matches (within `max_distance`) used per iteration. Default 1:
+    /// all of them (see the module doc).
     pub trim: f64,
     /// Stop when an iteration moves the pose less than this (translation, m; rotation, rad).
     /// Default 1e-5.
@@ -28,9 +40,9 @@ pub struct IcpSettings {
 impl Default for IcpSettings {
     fn default() -> Self {
         IcpSettings {
-            iterations: 40,
+            iterations: 100,
             max_distance: 0.03,
-            trim: 0.8,
+            trim: 1.0,
             tolerance: 1e-5,
         }
     }
@@ -213,5 +225,57 @@ mod tests {
         let before = crate::geometry::pose_delta(&start, &truth);
         assert!(d.translation < before.translation / 2.0 && d.rotation < before.rotation / 2.0);
         assert!(register(&model[..2], &observed, &start, &IcpSettings::default()).is_none());
+    }
+
+    /// `n` points on a mug lying on its side: a cylinder of radius 4 cm along x, 9 cm long, and
+    /// a handle (a 3 × 1 × 1.2 cm block standing out of the wall on +z), those with an outward
+    /// normal above `min_up` (a camera above sees its upper side).
+    fn mug_on_its_side(n: usize, min_up: f64, seed: u64) -> Vec<Point3<f32>> {
+        use rand::Rng;
+        let mut rng = crate::seed::rng(seed, "icp-test", 1);
+        let mut out = Vec::new();
+        while out.len() < n {
+            if rng.random_bool(0.85) {
+                let phi = rng.random_range(0.0..std::f64::consts::TAU);
+                if phi.sin() < min_up {
+                    continue;
+                }
+                let x = rng.random_range(-0.045..0.045);
+                out.push(Point3::new(
+                    x as f32,
+                    (0.04 * phi.cos()) as f32,
+                    (0.04 * phi.sin()) as f32,
+                ));
+            } else {
+                // The handle's top and sides.
+                let (x, y) = (rng.random_range(-0.015..0.015), rng.random_range(-0.005..0.005));
+                let z = if rng.random_bool(0.5) {
+                    0.052
+                } else {
+                    rng.random_range(0.04..0.052)
+                };
+                let y = if z < 0.052 { 0.005f64.copysign(y) } else { y };
+                out.push(Point3::new(x as f32, y as f32, z as f32));
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn a_roll_that_only_the_handle_shows_is_recovered() {
+        // The model from all around; the observation from above, the mug rolled 11° about its
+        // axis from where it was predicted (the start).
+        let model = mug_on_its_side(4000, -1.0, 3);
+        let truth = Pose::new(Vector3::new(0.1, 0.0, 0.04), Vector3::new(11f64.to_radians(), 0.0, 0.0));
+        let seen = mug_on_its_side(2000, -0.3, 4);
+        let observed: Vec<Point3<f32>> = seen.iter().map(|p| (truth * p.cast::<f64>()).cast()).collect();
+        let start = Pose::new(Vector3::new(0.1, 0.0, 0.04), Vector3::zeros());
+        let r = register(&model, &observed, &start, &IcpSettings::default()).unwrap();
+        let d = crate::geometry::pose_delta(&r.model_in_scene, &truth);
+        assert!(
+            d.rotation.to_degrees() < 2.0 && d.translation < 0.002,
+            "{d:?} after {} iterations",
+            r.iterations
+        );
     }
 }
