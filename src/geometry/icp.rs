@@ -13,11 +13,11 @@
 //! mug lying on its side is fixed in roll by its handle alone (the wall matches itself at any
 //! roll), and while the roll is off the handle's points are the ones that match worst, so a trim
 //! of 0.8 drops exactly them: a synthetic mug rolled 11° (a test below) stays 12° off trimmed
-//! and is recovered to a fraction of a degree untrimmed. Convergence along such a direction is
+//! and is recovered to 0.2° untrimmed. Convergence along such a direction is
 //! slow (each iteration moves the pose part of the way), hence 100 iterations. Point to plane
 //! was tried and not kept: it converges in fewer iterations, but on a flat spoon seen again from
 //! where it lay it drifted 1.3 mm / 2.9° from the true pose (normals fitted to a noisy 2 mm thin
-//! cloud point anywhere), against 0.2 mm / 0.8° point to point.
+//! cloud point anywhere), against 0.4 mm / 0.8° untrimmed point to point.
 
 use super::{PointIndex, Pose};
 use nalgebra::{Matrix3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
